@@ -1,0 +1,101 @@
+"""Image features: point coordinates and the affine feature vector, eqs. (6)-(12).
+
+The affine motion description (eq. (6)) relates each tracked point to its desired position,
+``x_i = A x_id + d``, with A (2x2) a magnification λ and an in-plane rotation φ (eq. (7)).
+Stacking all P points gives ``X = X̃_d B`` (eq. (8)) with X (P, 2), X̃_d (P, 3) whose first
+column is ones, and B = [dᵀ; Aᵀ] (3, 2); B is the least-squares solution (eq. (9)), computed
+with a solver, never an explicit inverse. λ = √det A (eq. (10)),
+sin φ = (a12 - a21) / 2λ (eq. (11)), cos φ = (a11 + a22) / 2λ (eq. (12)).
+
+Where the points are measured from matters (the paper does not say): both X and X_d are
+measured from ``origin`` (2,) [px]. With the desired points' centroid as origin, d is the
+image translation of the centroid and A a pure scale/rotation about it, so the gains mean
+"translation", "scale" and "rotation".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+AngleUnit = Literal["deg", "rad"]
+OriginConvention = Literal["desired_centroid", "image_centre", "pixel_origin"]
+
+#: x_ad: the desired affine vector [d_x, d_y, λ, φ] (the view unchanged).
+AFFINE_DESIRED = np.array([0.0, 0.0, 1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """How features are formed. ``origin`` names where X and X_d are measured from;
+    ``angle_unit`` is the unit of φ in x_a; ``min_singular_ratio`` is the smallest ratio of the
+    smallest to the largest singular value of X̃_d accepted as non-collinear desired points."""
+
+    origin: OriginConvention = "desired_centroid"
+    angle_unit: AngleUnit = "deg"
+    min_singular_ratio: float = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class AffineFit:
+    """Result of eqs. (9)-(12). ``x_a`` (4,) = [d_x px, d_y px, λ, φ angle_unit];
+    ``A`` (2, 2); ``d`` (2,) [px]; ``valid`` False for a degenerate view (det A <= 0 or
+    collinear desired points), in which case λ is 0 (not NaN) and the caller decides."""
+
+    x_a: np.ndarray
+    A: np.ndarray
+    d: np.ndarray
+    valid: bool
+    #: RMS of the least-squares residual [px]: how far the view is from an affine one
+    residual_rms_px: float
+
+
+def feature_origin(
+    points_desired: np.ndarray, image_shape: tuple[int, int], convention: OriginConvention
+) -> np.ndarray:
+    """The origin (2,) [px] that X and X_d are measured from, for a named convention."""
+    if convention == "desired_centroid":
+        return np.asarray(points_desired, float).mean(axis=0)
+    if convention == "image_centre":
+        height, width = image_shape
+        return np.array([(width - 1) / 2.0, (height - 1) / 2.0])
+    return np.zeros(2)
+
+
+def affine_features(
+    points: np.ndarray, points_desired: np.ndarray, origin: np.ndarray, config: FeatureConfig
+) -> AffineFit:
+    """Fit eq. (8) by least squares (eq. (9)) and extract x_a with eqs. (10)-(12).
+
+    ``points`` and ``points_desired`` are (P, 2) [px], P >= 3; ``origin`` (2,) [px].
+
+    >>> xd = np.array([[0., 0.], [10., 0.], [10., 10.], [0., 10.]])
+    >>> fit = affine_features(xd + [3., -2.], xd, xd.mean(0), FeatureConfig())
+    >>> np.round(fit.x_a, 12).tolist()
+    [3.0, -2.0, 1.0, 0.0]
+    """
+    X = np.asarray(points, float) - origin
+    X_d = np.asarray(points_desired, float) - origin
+    X_d_tilde = np.column_stack([np.ones(len(X_d)), X_d])
+    B, residuals, rank, singular = np.linalg.lstsq(X_d_tilde, X, rcond=None)
+    d = B[0]
+    A = B[1:3].T
+    residual = X - X_d_tilde @ B
+    residual_rms = float(np.sqrt(np.mean(residual**2)))
+    collinear = rank < 3 or singular[-1] < config.min_singular_ratio * singular[0]
+    det_A = float(np.linalg.det(A))
+    valid = (not collinear) and det_A > 0.0
+    lam = float(np.sqrt(det_A)) if det_A > 0.0 else 0.0
+    # atan2 of (2λ sin φ, 2λ cos φ): λ > 0 cancels, so eqs. (11)-(12) need no division.
+    phi_rad = float(np.arctan2(A[0, 1] - A[1, 0], A[0, 0] + A[1, 1]))
+    phi = np.degrees(phi_rad) if config.angle_unit == "deg" else phi_rad
+    x_a = np.array([d[0], d[1], lam, phi])
+    return AffineFit(x_a=x_a, A=A, d=d, valid=valid, residual_rms_px=residual_rms)
+
+
+def similarity_matrix(lam: float, phi_rad: float) -> np.ndarray:
+    """A of eq. (7): λ [[cos φ, sin φ], [-sin φ, cos φ]] (2, 2)."""
+    c, s = np.cos(phi_rad), np.sin(phi_rad)
+    return lam * np.array([[c, s], [-s, c]])

@@ -1,0 +1,43 @@
+"""Inverses used by the control laws, each with its regularisation stated.
+
+``pinv_truncated`` zeroes singular values below ``rcond`` times the largest: Ĵ_x N_a of
+eq. (14) has rank n - 4 = 2 for n = 6 and an untruncated pseudo-inverse would invert
+round-off. ``pinv_damped`` is the damped least-squares inverse (MᵀM + μ²I)⁻¹Mᵀ, computed
+through the SVD as V diag(s / (s² + μ²)) Uᵀ.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def pinv_truncated(M: np.ndarray, rcond: float, scale: float = 0.0) -> np.ndarray:
+    """Moore-Penrose pseudo-inverse (n, m) of M (m, n), singular values below
+    ``rcond * max(s_max, scale)`` treated as zero.
+
+    ``scale`` is the size of the problem M came from: M = Ĵ_x N_a is all round-off when the
+    affine task leaves the points nothing to do, and its own s_max is then round-off too, so
+    the cut-off is taken relative to ‖Ĵ_x‖ instead."""
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    if s.size == 0 or s[0] == 0.0:
+        return np.zeros(M.shape[::-1])
+    keep = s > rcond * max(s[0], scale)
+    s_inv = np.zeros_like(s)
+    s_inv[keep] = 1.0 / s[keep]
+    return (Vt.T * s_inv) @ U.T
+
+
+def pinv_damped(M: np.ndarray, mu: float, rcond: float, scale: float = 0.0) -> np.ndarray:
+    """Damped least-squares inverse (n, m) of M (m, n): (MᵀM + μ²I)⁻¹Mᵀ.
+
+    Singular values below ``rcond * max(s_max, scale)`` are treated as zero first, as in
+    :func:`pinv_truncated`, so μ = 0 gives exactly the truncated pseudo-inverse.
+    """
+    if mu == 0.0:
+        return pinv_truncated(M, rcond, scale)
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    if s.size == 0 or s[0] == 0.0:
+        return np.zeros(M.shape[::-1])
+    keep = s > rcond * max(s[0], scale)
+    s_inv = np.where(keep, s / (s**2 + mu**2), 0.0)
+    return (Vt.T * s_inv) @ U.T

@@ -1,0 +1,184 @@
+"""The servo step: tracker → features → estimator → controller, one control tick.
+
+This is the one function both drivers call: the live simulation (``avs run``) and the offline
+re-run of recorded images (``avs reprocess``). It sees an image and its own past commands,
+nothing else: no intrinsics, no kinematics, no ground truth.
+
+Tick k (``servo_step``):
+1. track the templates in image I(k) → points x(k) (P, 2) [px];
+2. affine features x_a(k) from eqs. (9)-(12) (a degenerate fit holds the last valid x_a);
+3. for k > 0, eq. (4) updates Ĵ_a and Ĵ_x side by side from Δx_a, Δx and the command
+   applied at k-1 (skipped while a template is lost or the fit is degenerate);
+4. the control law (eq. (5), (13) or (14)) gives u(k); the rate limit gives u_applied(k).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+from avs_cli.core import tracker as trk
+from avs_cli.core.controller import (
+    ControllerConfig,
+    control_eq5,
+    control_eq13,
+    control_eq14,
+    limit_command,
+)
+from avs_cli.core.estimator import EstimatorConfig, EstimatorState, initial_estimator, update
+from avs_cli.core.features import AFFINE_DESIRED, FeatureConfig, affine_features, feature_origin
+from avs_cli.core.records import ServoStep
+from avs_cli.errors import ServoError
+
+JointUnit = Literal["deg", "rad"]
+
+
+@dataclass(frozen=True, eq=False)
+class ServoParams:
+    """Everything that parameterises the pipeline. ``J_a0`` (4, n) and ``J_x0`` (m, n) are
+    Ĵ_a(0) and Ĵ_x(0); ``initial_points`` (P, 2) [px] seeds the templates (None: detect the
+    dark markers in the first image); ``points_desired`` (P, 2) [px] is x_d (None: the view in
+    the first image, i.e. keep the view unchanged)."""
+
+    J_a0: np.ndarray
+    J_x0: np.ndarray
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    estimator_a: EstimatorConfig = field(default_factory=EstimatorConfig)
+    estimator_x: EstimatorConfig = field(default_factory=EstimatorConfig)
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    tracker: trk.TrackerConfig = field(default_factory=trk.TrackerConfig)
+    joint_unit: JointUnit = "deg"
+    initial_points: np.ndarray | None = None
+    points_desired: np.ndarray | None = None
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.J_a0.shape[1])
+
+
+@dataclass(frozen=True, eq=False)
+class ServoState:
+    """What the pipeline carries from tick to tick. ``step`` is the index of the next tick."""
+
+    step: int
+    tracker: trk.TrackerState
+    points_desired: np.ndarray
+    origin: np.ndarray
+    est_a: EstimatorState
+    est_x: EstimatorState
+    x_prev: np.ndarray | None = None
+    x_a_prev: np.ndarray | None = None
+    u_applied_prev: np.ndarray | None = None
+
+
+def initial_state(image: np.ndarray, params: ServoParams) -> ServoState:
+    """Register the templates on the first image (before the run, as the paper's tracker).
+
+    The desired points default to where the tracker itself reports the templates in that
+    image, so that x(0) = x_d exactly in the tracker's own frame.
+    """
+    m, n = params.J_x0.shape
+    if params.J_a0.shape != (4, n):
+        raise ServoError(f"J_a0 must be 4x{n} to match J_x0 ({m}x{n}), got {params.J_a0.shape}")
+    points0 = (
+        np.asarray(params.initial_points, float)
+        if params.initial_points is not None
+        else trk.detect_markers(image, params.tracker)
+    )
+    if 2 * len(points0) != m:
+        raise ServoError(
+            f"{len(points0)} tracked points give m = {2 * len(points0)} coordinates, "
+            f"but J_x0 has {m} rows"
+        )
+    tracker_state = trk.register(image, points0, params.tracker)
+    if params.points_desired is not None:
+        desired = np.asarray(params.points_desired, float)
+    else:
+        _, desired, _, lost = trk.track(tracker_state, image, params.tracker)
+        if np.any(lost):
+            raise ServoError("the templates do not match the image they were cut from")
+    origin = feature_origin(desired, image.shape[:2], params.features.origin)
+    return ServoState(
+        step=0,
+        tracker=tracker_state,
+        points_desired=desired,
+        origin=origin,
+        est_a=initial_estimator(params.J_a0, params.estimator_a),
+        est_x=initial_estimator(params.J_x0, params.estimator_x),
+    )
+
+
+def _control(params: ServoParams, J_a: np.ndarray, J_x: np.ndarray, e_a, e_x, x, x_d):
+    c = params.controller
+    n = params.n_joints
+    m = J_x.shape[0]
+    K_x = c.K_x if c.K_x is not None else np.zeros((m, m))
+    k_r = c.k_r if c.k_r is not None else np.zeros(n)
+    if c.law == "eq14":
+        return control_eq14(J_a, J_x, e_a, e_x, c.K_a, K_x, c.rcond, c.null_damping)
+    if c.law == "eq13":
+        return control_eq13(J_a, e_a, c.K_a, k_r, c.rcond)
+    # The task keeps the view unchanged: x_d is constant, so x_d(k+1) = x_d(k).
+    return control_eq5(J_x, x, x_d, x_d, K_x, k_r, c.rcond)
+
+
+def servo_step(
+    state: ServoState,
+    image: np.ndarray,
+    params: ServoParams,
+    applied_prev: np.ndarray | None = None,
+) -> tuple[ServoState, ServoStep]:
+    """One tick of the pipeline on image I(k) (H, W) uint8.
+
+    ``applied_prev`` overrides the command the estimator assumes moved the robot between
+    k-1 and k (the offline re-run feeds the recorded applied command); None uses the
+    pipeline's own last applied command.
+    """
+    tracker_state, points, scores, lost = trk.track(state.tracker, image, params.tracker)
+    x = points.reshape(-1)
+    x_d = state.points_desired.reshape(-1)
+    fit = affine_features(points, state.points_desired, state.origin, params.features)
+    x_a = fit.x_a if (fit.valid or state.x_a_prev is None) else state.x_a_prev
+
+    est_a, est_x = state.est_a, state.est_x
+    skipped = False
+    if state.x_prev is not None:
+        u_prev = state.u_applied_prev if applied_prev is None else np.asarray(applied_prev, float)
+        skipped = bool(np.any(lost)) or not fit.valid
+        if not skipped:
+            est_a = update(est_a, x_a - state.x_a_prev, u_prev, params.estimator_a)
+            est_x = update(est_x, x - state.x_prev, u_prev, params.estimator_x)
+
+    e_a = AFFINE_DESIRED - x_a
+    e_x = x_d - x
+    u = _control(params, est_a.J_hat, est_x.J_hat, e_a, e_x, x, x_d)
+    u_applied, _ = limit_command(u, params.controller.rate_limit, params.controller.limit_mode)
+
+    record = ServoStep(
+        step=state.step,
+        points=points,
+        points_desired=state.points_desired,
+        affine=x_a,
+        affine_desired=AFFINE_DESIRED.copy(),
+        affine_valid=bool(fit.valid),
+        J_a_hat=est_a.J_hat,
+        J_x_hat=est_x.J_hat,
+        command=u,
+        command_applied=u_applied,
+        tracker_scores=scores,
+        tracker_lost=lost,
+        estimator_skipped=skipped,
+    )
+    new_state = replace(
+        state,
+        step=state.step + 1,
+        tracker=tracker_state,
+        est_a=est_a,
+        est_x=est_x,
+        x_prev=x,
+        x_a_prev=x_a,
+        u_applied_prev=u_applied,
+    )
+    return new_state, record

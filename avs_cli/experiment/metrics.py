@@ -1,0 +1,140 @@
+"""summary.json: per-phase metrics of a run and the paper's checks (Figures 9-12).
+
+Phases: ``rest`` from 0 to the first motion, then one phase per motion, from its start to the
+next motion's start (or the end of the run): the motion and the rest after it.
+
+Rules (each written into the summary so a reader need not open this file):
+
+- *back*: over the last ``SETTLE_WINDOW_S`` of a phase every tick has |d_x|, |d_y| < d_px,
+  |λ - 1| < lambda, |φ| < phi_deg and every point within points_px of its desired position;
+- *return time*: from the motion's end to the first tick after which the view stays within
+  those tolerances until the phase ends (null when it never settles);
+- *own feature moves most*: among d_x, d_y, λ, φ, each normalised by its tolerance, the
+  motion's own feature (translation right/left → d_x, up/down → d_y, along the optical axis
+  → λ, rotation about it → φ) has the largest peak error in the motion's interval;
+- *diverging estimate*: ‖Ĵ‖ grew more than ``DIVERGENCE_GROWTH``-fold over the run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from avs_cli.experiment.scenario import MotionModel, Scenario
+from avs_cli.experiment.trace import Trace
+
+SETTLE_WINDOW_S = 1.0
+DIVERGENCE_GROWTH = 100.0
+FEATURES = ("d_x", "d_y", "lambda", "phi")
+
+
+@dataclass(frozen=True)
+class Phase:
+    name: str
+    start_s: float
+    end_s: float
+    motion: MotionModel | None
+    motion_end_s: float | None
+
+
+def phases(scenario: Scenario) -> list[Phase]:
+    motions = sorted(scenario.target.motions, key=lambda m: m.start_s)
+    out: list[Phase] = []
+    first = motions[0].start_s if motions else scenario.duration_s
+    out.append(Phase("rest", 0.0, first, None, None))
+    for i, m in enumerate(motions):
+        end = motions[i + 1].start_s if i + 1 < len(motions) else scenario.duration_s
+        label = f"{i + 1}: {m.kind} {m.axis if isinstance(m.axis, str) else list(m.axis)} {m.amount:g}"
+        out.append(Phase(label, m.start_s, end, m, m.end_s))
+    return out
+
+
+def own_feature(motion: MotionModel) -> str:
+    axis = np.abs(np.asarray(motion.axis_vector()))
+    dominant = int(np.argmax(axis))
+    if motion.kind == "rotate":
+        return "phi" if dominant == 2 else "none"
+    return ("d_x", "d_y", "lambda")[dominant]
+
+
+def _tolerances(s: Scenario) -> np.ndarray:
+    t = s.tolerances
+    phi_tol = t.phi_deg if s.units.angle == "deg" else np.radians(t.phi_deg)
+    return np.array([t.d_px, t.d_px, t.lambda_, phi_tol])
+
+
+def _within(trace: Trace, tol: np.ndarray, points_px: float) -> np.ndarray:
+    aff = np.all(np.abs(trace.affine_error) < tol, axis=1)
+    pts = np.all(trace.point_error_px < points_px, axis=1) if trace.point_error_px.size else aff
+    return aff & pts
+
+
+def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
+    tol = _tolerances(scenario)
+    within = _within(trace, tol, scenario.tolerances.points_px)
+    err = np.abs(trace.affine_error)
+    t = trace.t_s
+    result_phases = []
+    checks_ok = outcome == "completed"
+    for ph in phases(scenario):
+        sel = (t >= ph.start_s) & (t < ph.end_s)
+        if not np.any(sel):
+            continue
+        e = err[sel]
+        pe = trace.point_error_px[sel]
+        entry: dict = {
+            "name": ph.name,
+            "start_s": ph.start_s,
+            "end_s": ph.end_s,
+            "peak": {f: float(v) for f, v in zip(FEATURES, e.max(axis=0))},
+            "rms": {f: float(v) for f, v in zip(FEATURES, np.sqrt((e**2).mean(axis=0)))},
+            "peak_point_error_px": float(pe.max()) if pe.size else 0.0,
+            "commands_clipped": int(trace.clipped[sel].sum()),
+            "tracker_losses": int(trace.lost[sel].any(axis=1).sum()),
+            "final": {f: float(v) for f, v in zip(FEATURES, trace.affine_error[sel][-1])},
+            "final_point_error_px": float(pe[-1].max()) if pe.size else 0.0,
+        }
+        settle = sel & (t >= ph.end_s - SETTLE_WINDOW_S)
+        entry["back"] = bool(np.all(within[settle])) and t[sel][-1] >= ph.end_s - 2 * scenario.period_s
+        if ph.motion is not None:
+            after = sel & (t >= ph.motion_end_s)
+            idx = np.flatnonzero(after)
+            ret = None
+            if idx.size and within[idx[-1]]:
+                bad = idx[~within[idx]]
+                first_good = idx[0] if bad.size == 0 else bad[-1] + 1
+                ret = float(max(0.0, t[first_good] - ph.motion_end_s))
+            entry["return_time_s"] = ret
+            during = sel & (t < ph.motion_end_s)
+            normalised = err[during].max(axis=0) / tol
+            mover = FEATURES[int(np.argmax(normalised))]
+            entry["own_feature"] = own_feature(ph.motion)
+            entry["most_moved_feature"] = mover
+            entry["own_feature_moves_most"] = mover == entry["own_feature"]
+            checks_ok &= entry["own_feature_moves_most"]
+        checks_ok &= entry["back"]
+        result_phases.append(entry)
+    lost_any = bool(trace.lost.any())
+    growth = float(max(trace.J_a_norm.max() / trace.J_a_norm[0], trace.J_x_norm.max() / trace.J_x_norm[0]))
+    diverging = growth > DIVERGENCE_GROWTH or not np.all(np.isfinite(trace.command))
+    checks_ok &= (not lost_any) and (not diverging)
+    return {
+        "scenario": scenario.name,
+        "outcome": outcome,
+        "ticks": int(t.size),
+        "duration_s": float(t[-1] + scenario.period_s) if t.size else 0.0,
+        "tolerances": {"d_px": float(tol[0]), "lambda": float(tol[2]), "phi": float(tol[3]),
+                       "points_px": scenario.tolerances.points_px},
+        "angle_unit": scenario.units.angle,
+        "joint_unit": scenario.units.joint,
+        "phases": result_phases,
+        "tracker_lost_any": lost_any,
+        "estimate_growth": growth,
+        "estimate_diverging": bool(diverging),
+        "commands_clipped": int(trace.clipped.sum()),
+        "final_J_a_error": float(trace.J_a_err[-1]) if t.size else None,
+        "final_J_x_error": float(trace.J_x_err[-1]) if t.size else None,
+        "paper_checks_pass": bool(checks_ok),
+        "rules": __doc__.split("Rules (", 1)[1].strip() if __doc__ else "",
+    }

@@ -1,0 +1,58 @@
+"""Summary figures: affine.png (the paper's Figures 9-12 in one) and points.png."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from avs_cli.experiment.metrics import phases  # noqa: E402
+from avs_cli.experiment.scenario import Scenario  # noqa: E402
+from avs_cli.experiment.trace import Trace  # noqa: E402
+
+PHASE_COLOURS = ("#dde8f6", "#f6e6d8", "#e2f2dc", "#efdff2", "#f2f0d6", "#dff2f1")
+
+
+def _shade(ax, scenario: Scenario) -> None:
+    for i, ph in enumerate(p for p in phases(scenario) if p.motion is not None):
+        ax.axvspan(ph.motion.start_s, ph.motion.end_s, color=PHASE_COLOURS[i % len(PHASE_COLOURS)], lw=0)
+
+
+def affine_figure(trace: Trace, scenario: Scenario, path: Path, title: str | None = None) -> Path:
+    angle = "deg" if scenario.units.angle == "deg" else "rad"
+    labels = ("$d_x$ [px]", "$d_y$ [px]", r"$\lambda$", rf"$\phi$ [{angle}]")
+    desired = (0.0, 0.0, 1.0, 0.0)
+    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True)
+    for i, ax in enumerate(axes):
+        _shade(ax, scenario)
+        ax.plot(trace.t_s, trace.affine[:, i], lw=1.2, color="C0")
+        ax.axhline(desired[i], color="k", lw=0.6, ls="--")
+        ax.set_ylabel(labels[i])
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time [s] (shaded: target motions)")
+    fig.suptitle(title or f"{scenario.name}: affine image features (cf. the paper's Figs. 9-12)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def points_figure(trace: Trace, scenario: Scenario, path: Path, title: str | None = None) -> Path:
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    _shade(ax, scenario)
+    for j in range(trace.point_error_px.shape[1]):
+        ax.plot(trace.t_s, trace.point_error_px[:, j], lw=1.0, label=f"point {j + 1}")
+    ax.axhline(scenario.tolerances.points_px, color="k", lw=0.6, ls="--", label="tolerance")
+    ax.set_xlabel("time [s] (shaded: target motions)")
+    ax.set_ylabel(r"$\|x_i - x_{id}\|$ [px]")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.grid(alpha=0.3)
+    ax.legend(ncol=5, fontsize=8, loc="upper right")
+    fig.suptitle(title or f"{scenario.name}: image-point error")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

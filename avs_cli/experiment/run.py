@@ -1,0 +1,140 @@
+"""The live driver: scenario → simulation ⇄ servo step → log, summary and figures.
+
+Per tick k: render I(k) → ``servo_step`` (the same function ``avs reprocess`` calls) →
+truth (for the log only) → write the tick → send u_applied(k) to the motors → physics for
+one period → target moves → I(k+1).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from avs_cli import __version__
+from avs_cli.core.step import initial_state, servo_step
+from avs_cli.experiment import build
+from avs_cli.experiment.metrics import summarize
+from avs_cli.experiment.plots import affine_figure, points_figure
+from avs_cli.experiment.scenario import Scenario, resolved_yaml
+from avs_cli.experiment.trace import Trace, TraceBuilder
+from avs_cli.experiment.truth import truth_step
+from avs_cli.logio.mcap_sink import McapSink
+from avs_cli.logio.records import JointState, Tick
+from avs_cli.sim.world import World
+
+#: a command this large (in joint units per tick) means the loop has diverged
+DIVERGED_COMMAND = 1e6
+STAGES = ("render", "physics", "servo", "truth", "logging")
+
+
+@dataclass
+class StageTimer:
+    """Wall-clock seconds spent per stage (benchmarking only; never enters the log)."""
+
+    seconds: dict[str, list[float]] = field(default_factory=lambda: {s: [] for s in STAGES})
+
+    def add(self, stage: str, dt: float) -> None:
+        self.seconds[stage].append(dt)
+
+    def median_ms(self) -> dict[str, float]:
+        return {k: 1e3 * float(np.median(v)) for k, v in self.seconds.items() if v}
+
+
+@dataclass(frozen=True)
+class RunResult:
+    out_dir: Path
+    log_path: Path
+    summary: dict
+    trace: Trace
+
+
+def _observe(world: World, rng: np.random.Generator, noise_std: float) -> np.ndarray:
+    image = world.render()
+    if noise_std > 0.0:
+        noisy = image.astype(np.float64) + rng.normal(0.0, noise_std, image.shape)
+        image = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+    return image
+
+
+def run_scenario(
+    scenario: Scenario,
+    out_dir: Path,
+    progress: Callable[[int, int], None] | None = None,
+    timer: StageTimer | None = None,
+    figures: bool = True,
+) -> RunResult:
+    """Run the scenario closed loop; write log.mcap, scenario.yaml, summary.json, figures."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    yaml_text = resolved_yaml(scenario)
+    (out_dir / "scenario.yaml").write_text(yaml_text)
+    log_path = out_dir / "log.mcap"
+    params = build.servo_params(scenario)
+    rad_per_unit = build.joint_unit_in_rad(scenario.units.joint)
+    rng = np.random.default_rng(scenario.seed)
+    period_ns = int(round(scenario.period_s * 1e9))
+    n_ticks = scenario.n_ticks
+    trace = TraceBuilder()
+    outcome = "completed"
+    clock = time.perf_counter
+    metadata = {"scenario_yaml": yaml_text, "avs_version": __version__, "scenario_name": scenario.name}
+
+    with World(build.sim_config(scenario)) as world, McapSink(log_path, metadata) as sink:
+        controlled = world.controlled_joints
+        image = _observe(world, rng, scenario.camera.noise_std)
+        state = initial_state(image, params)
+        sim_clipped = False
+        try:
+            for k in range(n_ticks):
+                t0 = clock()
+                state, step = servo_step(state, image, params)
+                t1 = clock()
+                truth = truth_step(world, k, state.points_desired, state.origin, params.features, rad_per_unit)
+                names, position, velocity = world.joint_state()
+                tick = Tick(
+                    stamp_ns=scenario.log.start_epoch_ns + k * period_ns,
+                    image=image,
+                    joints=JointState(names=names, position_rad=position, velocity_rad_s=velocity),
+                    w_T_c=world.w_T_c(),
+                    w_T_t=world.w_T_t(),
+                    servo=step,
+                    truth=truth,
+                    controlled_joints=controlled,
+                    joint_unit=scenario.units.joint,
+                    angle_unit=scenario.units.angle,
+                )
+                t2 = clock()
+                sink.write(tick)
+                trace.add(tick, clipped_by_sim=sim_clipped)
+                t3 = clock()
+                u = step.command_applied
+                if not np.all(np.isfinite(u)) or np.max(np.abs(u)) > DIVERGED_COMMAND:
+                    outcome = f"diverged at t = {k * scenario.period_s:.2f} s (command {np.max(np.abs(u)):.3g})"
+                    break
+                sim_clipped = bool(np.any(world.command(u * rad_per_unit)))
+                world.advance()
+                t4 = clock()
+                image = _observe(world, rng, scenario.camera.noise_std)
+                t5 = clock()
+                if timer is not None:
+                    timer.add("servo", t1 - t0)
+                    timer.add("truth", t2 - t1)
+                    timer.add("logging", t3 - t2)
+                    timer.add("physics", t4 - t3)
+                    timer.add("render", t5 - t4)
+                if progress is not None:
+                    progress(k + 1, n_ticks)
+        except KeyboardInterrupt:
+            outcome = f"interrupted at t = {len(trace) * scenario.period_s:.2f} s"
+
+    built = trace.build()
+    summary = summarize(built, scenario, outcome) if len(trace) else {"outcome": outcome}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if figures and len(trace):
+        affine_figure(built, scenario, out_dir / "affine.png")
+        points_figure(built, scenario, out_dir / "points.png")
+    return RunResult(out_dir=out_dir, log_path=log_path, summary=summary, trace=built)

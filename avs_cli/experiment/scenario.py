@@ -1,0 +1,362 @@
+"""The scenario: a YAML file that is the whole experiment, validated once when loaded.
+
+Everything that changes a result lives here and is embedded, fully resolved, in the log.
+Conversions from the YAML's units happen here, once (to the sim's radians, to numpy arrays).
+Bad input raises :class:`~avs_cli.errors.ScenarioError` with one line naming the file, the
+field and what is wrong.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any, Literal, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from avs_cli.errors import ScenarioError
+
+Matrix = list[list[float]]
+AXIS_NAMES: dict[str, tuple[float, float, float]] = {
+    # directions in the initial camera frame: x right in the image, y down, z away
+    "right": (1.0, 0.0, 0.0),
+    "left": (-1.0, 0.0, 0.0),
+    "up": (0.0, -1.0, 0.0),
+    "down": (0.0, 1.0, 0.0),
+    "away": (0.0, 0.0, 1.0),
+    "toward": (0.0, 0.0, -1.0),
+    "optical": (0.0, 0.0, 1.0),
+}
+PA10_JOINT_NAMES = ("S1", "S2", "S3", "E1", "E2", "W1", "W2")
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class UnitsModel(_Model):
+    """Units of the servo pipeline's numbers. ``joint``: unit of the joint increments u and of
+    the columns of Ĵ(0); ``angle``: unit of φ in x_a."""
+
+    joint: Literal["deg", "rad"] = "deg"
+    angle: Literal["deg", "rad"] = "deg"
+
+
+class CameraModel(_Model):
+    width_px: int = Field(512, ge=32, le=4096)
+    height_px: int = Field(512, ge=32, le=4096)
+    fov_deg: float = Field(40.0, gt=1.0, lt=170.0)
+    offset_m: float = Field(0.08, ge=0.0)
+    #: std of additive Gaussian pixel noise [grey levels], drawn from the scenario seed
+    noise_std: float = Field(0.0, ge=0.0)
+
+
+class ArmModel(_Model):
+    start_deg: dict[str, float] = Field(default_factory=lambda: {"S2": 20.0, "E1": 40.0, "W1": 30.0})
+    locked_joint: str = "S3"
+    physics_substeps: int = Field(8, ge=1, le=1000)
+    gravity: bool = True
+    position_gain: float = Field(0.3, gt=0.0, le=1.0)
+    velocity_scale: float = Field(1.0, gt=0.0, le=1.0)
+
+    @field_validator("start_deg")
+    @classmethod
+    def _known_joints(cls, value: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(set(value) - set(PA10_JOINT_NAMES))
+        if unknown:
+            raise ValueError(f"unknown joint(s) {unknown}; the PA-10 has {list(PA10_JOINT_NAMES)}")
+        return {name: float(value.get(name, 0.0)) for name in PA10_JOINT_NAMES}
+
+    @field_validator("locked_joint")
+    @classmethod
+    def _known_locked(cls, value: str) -> str:
+        if value not in PA10_JOINT_NAMES:
+            raise ValueError(f"must be one of {list(PA10_JOINT_NAMES)}, got {value!r}")
+        return value
+
+
+class MotionModel(_Model):
+    """One target motion there and back: ``translate`` by ``amount`` metres or ``rotate`` by
+    ``amount`` degrees about ``axis`` (a name or a 3-vector in the initial camera frame)."""
+
+    kind: Literal["translate", "rotate"]
+    axis: Union[Literal["right", "left", "up", "down", "away", "toward", "optical"], tuple[float, float, float]]
+    amount: float
+    start_s: float = Field(ge=0.0)
+    end_s: float
+    profile: Literal["cosine", "triangle"] = "cosine"
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "MotionModel":
+        if self.end_s <= self.start_s:
+            raise ValueError(f"end_s ({self.end_s}) must be after start_s ({self.start_s})")
+        if not isinstance(self.axis, str) and np.linalg.norm(self.axis) == 0.0:
+            raise ValueError("axis must not be the zero vector")
+        return self
+
+    def axis_vector(self) -> tuple[float, float, float]:
+        vec = np.asarray(AXIS_NAMES[self.axis] if isinstance(self.axis, str) else self.axis, float)
+        return tuple(float(v) for v in vec / np.linalg.norm(vec))
+
+
+class TargetModel(_Model):
+    distance_m: float = Field(2.0, gt=0.2)
+    size_m: float = Field(0.5, gt=0.0)
+    marker_spacing_m: float = Field(0.3, gt=0.0)
+    marker_radius_m: float = Field(0.03, gt=0.0)
+    motions: list[MotionModel] = Field(default_factory=list)
+
+
+class TrackerModel(_Model):
+    template_px: int = Field(21, ge=5)
+    search_px: int = Field(12, ge=1)
+    lost_score: float = Field(40.0, gt=0.0)
+    subpixel: bool = True
+    n_markers: int = Field(4, ge=3)
+    dark_threshold: int = Field(100, ge=1, le=254)
+    min_marker_area_px: int = Field(8, ge=1)
+
+    @field_validator("template_px")
+    @classmethod
+    def _odd(cls, value: int) -> int:
+        if value % 2 == 0:
+            raise ValueError(f"must be odd (a centred template), got {value}")
+        return value
+
+
+class FeaturesModel(_Model):
+    origin: Literal["desired_centroid", "image_centre", "pixel_origin"] = "desired_centroid"
+
+
+class EstimatorModel(_Model):
+    """Eq. (4). ``rho_a``/``rho_x``: ρ_i for the rows of Ĵ_a (1 or 4 values) and Ĵ_x (1 or m
+    values); ``W0``: W_i(0) = W0·I; ``kind``: fixed W (Broyden-type) or rls (covariance)."""
+
+    kind: Literal["fixed", "rls"] = "fixed"
+    rho_a: Union[float, list[float]] = 1.0
+    rho_x: Union[float, list[float]] = 1.0
+    W0: float = Field(1.0, gt=0.0)
+    min_command_norm: float = Field(0.0, ge=0.0)
+
+
+class ControllerModel(_Model):
+    """The control law and its numbers (see avs_cli.core.controller)."""
+
+    law: Literal["eq5", "eq13", "eq14"] = "eq14"
+    J_a0: Matrix
+    J_x0: Matrix
+    K_a: Union[list[float], Matrix] = Field(default_factory=lambda: [0.03, 0.03, 0.8, 1.5])
+    K_x: Union[float, list[float], Matrix] = 0.001
+    k_r: Union[list[float], None] = None
+    rcond: float = Field(1e-6, gt=0.0, lt=1.0)
+    null_damping: float = Field(0.0, ge=0.0)
+    rate_limit: float = Field(0.0, ge=0.0)
+    limit_mode: Literal["scale", "clip"] = "scale"
+
+
+class ToleranceModel(_Model):
+    """When is the view "back": thresholds used by the metrics (summary.json)."""
+
+    d_px: float = Field(2.0, gt=0.0)
+    lambda_: float = Field(0.01, gt=0.0, alias="lambda")
+    phi_deg: float = Field(0.5, gt=0.0)
+    points_px: float = Field(5.0, gt=0.0)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+
+class LogModel(_Model):
+    format: Literal["mcap"] = "mcap"
+    start_epoch_ns: int = Field(1_700_000_000_000_000_000, ge=0)
+
+
+class Scenario(_Model):
+    """A whole experiment. See the README's scenario reference for every field."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    seed: int = 0
+    duration_s: float = Field(gt=0.0)
+    period_s: float = Field(0.033, gt=0.0, le=1.0)
+    units: UnitsModel = Field(default_factory=UnitsModel)
+    camera: CameraModel = Field(default_factory=CameraModel)
+    arm: ArmModel = Field(default_factory=ArmModel)
+    target: TargetModel = Field(default_factory=TargetModel)
+    tracker: TrackerModel = Field(default_factory=TrackerModel)
+    features: FeaturesModel = Field(default_factory=FeaturesModel)
+    estimator: EstimatorModel = Field(default_factory=EstimatorModel)
+    controller: ControllerModel
+    tolerances: ToleranceModel = Field(default_factory=ToleranceModel)
+    log: LogModel = Field(default_factory=LogModel)
+
+    @property
+    def n_joints(self) -> int:
+        return len(PA10_JOINT_NAMES) - 1
+
+    @property
+    def n_ticks(self) -> int:
+        return int(round(self.duration_s / self.period_s))
+
+    @model_validator(mode="after")
+    def _shapes(self) -> "Scenario":
+        n, m = self.n_joints, 2 * self.tracker.n_markers
+        c = self.controller
+        _check_matrix("controller.J_a0", c.J_a0, (4, n))
+        _check_matrix("controller.J_x0", c.J_x0, (m, n))
+        _gain_matrix("controller.K_a", c.K_a, 4)
+        _gain_matrix("controller.K_x", c.K_x, m)
+        if c.k_r is not None and len(c.k_r) != n:
+            raise ValueError(f"controller.k_r: needs {n} values (one per controlled joint), got {len(c.k_r)}")
+        _per_row("estimator.rho_a", self.estimator.rho_a, 4, self.estimator.kind)
+        _per_row("estimator.rho_x", self.estimator.rho_x, m, self.estimator.kind)
+        for i, motion in enumerate(self.target.motions):
+            if motion.end_s > self.duration_s:
+                raise ValueError(
+                    f"target.motions[{i}]: ends at {motion.end_s} s, after the run ends "
+                    f"(duration_s = {self.duration_s})"
+                )
+        if self.n_ticks < 2:
+            raise ValueError(f"duration_s = {self.duration_s} is less than two periods")
+        return self
+
+    # ---- conversions at the edge -------------------------------------------------------
+    def K_a_matrix(self) -> np.ndarray:
+        return _gain_matrix("controller.K_a", self.controller.K_a, 4)
+
+    def K_x_matrix(self) -> np.ndarray:
+        return _gain_matrix("controller.K_x", self.controller.K_x, 2 * self.tracker.n_markers)
+
+
+def _check_matrix(name: str, value: Matrix, shape: tuple[int, int]) -> None:
+    rows = len(value)
+    cols = {len(r) for r in value}
+    if rows != shape[0] or cols != {shape[1]}:
+        got = f"{rows}x{sorted(cols)[0] if len(cols) == 1 else sorted(cols)}"
+        raise ValueError(f"{name}: must be {shape[0]}x{shape[1]}, got {got}")
+
+
+def _gain_matrix(name: str, value: Any, size: int) -> np.ndarray:
+    arr = np.asarray(value, float)
+    if arr.ndim == 0:
+        K = float(arr) * np.eye(size)
+    elif arr.ndim == 1 and arr.shape == (size,):
+        K = np.diag(arr)
+    elif arr.shape == (size, size):
+        K = arr
+    else:
+        raise ValueError(f"{name}: must be a number, {size} values or a {size}x{size} matrix, got shape {arr.shape}")
+    eig = np.linalg.eigvalsh(0.5 * (K + K.T))
+    if np.min(eig) <= 0.0:
+        raise ValueError(f"{name}: must be positive definite (all gains > 0)")
+    return K
+
+
+def _per_row(name: str, value: Any, size: int, kind: str) -> None:
+    arr = np.atleast_1d(np.asarray(value, float))
+    if arr.shape not in ((1,), (size,)):
+        raise ValueError(f"{name}: needs 1 or {size} values, got {arr.size}")
+    if np.any(arr <= 0.0):
+        raise ValueError(f"{name}: rho must be > 0")
+    if kind == "rls" and np.any(arr > 1.0):
+        raise ValueError(f"{name}: an rls forgetting factor must be in (0, 1]")
+
+
+# ---- loading and overrides ------------------------------------------------------------
+
+_SET_RE = re.compile(r"^([A-Za-z_][\w]*(?:\[\d+\])?(?:\.[A-Za-z_][\w]*(?:\[\d+\])?)*)=(.*)$", re.S)
+_PART_RE = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
+
+
+def apply_override(raw: dict[str, Any], assignment: str) -> None:
+    """Apply ``a.b[i]=value`` (value parsed as YAML) to the raw scenario mapping in place."""
+    match = _SET_RE.match(assignment.strip())
+    if not match:
+        raise ScenarioError(f"--set {assignment!r}: expected KEY.PATH=VALUE, e.g. controller.K_a='[0.05,0.05,0.8,1.5]'")
+    path, text = match.group(1), match.group(2)
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"--set {path}: value {text!r} is not valid YAML ({exc.__class__.__name__})") from None
+    parts = path.split(".")
+    node: Any = raw
+    for depth, part in enumerate(parts):
+        name, index = _PART_RE.match(part).groups()
+        last = depth == len(parts) - 1
+        if not isinstance(node, dict):
+            raise ScenarioError(f"--set {path}: {'.'.join(parts[:depth])} is not a mapping")
+        if index is None:
+            if last:
+                node[name] = value
+            else:
+                node = node.setdefault(name, {})
+            continue
+        seq = node.get(name)
+        if not isinstance(seq, list) or int(index) >= len(seq):
+            raise ScenarioError(f"--set {path}: {name} has no element [{index}]")
+        if last:
+            seq[int(index)] = value
+        else:
+            node = seq[int(index)]
+
+
+def _format_error(source: str, exc: ValidationError) -> str:
+    err = exc.errors()[0]
+    loc = ".".join(str(p) for p in err["loc"])
+    msg = err["msg"].removeprefix("Value error, ")
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key (check the spelling; see the README's scenario reference)"
+    elif err["type"] == "missing":
+        msg = "required field is missing"
+    where = f"{source}: {loc}: " if loc else f"{source}: "
+    extra = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+    return f"{where}{msg}{extra}"
+
+
+def scenario_from_mapping(raw: Any, source: str = "<scenario>") -> Scenario:
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{source}: a scenario is a YAML mapping, got {type(raw).__name__}")
+    try:
+        return Scenario.model_validate(raw)
+    except ValidationError as exc:
+        raise ScenarioError(_format_error(source, exc)) from None
+
+
+def load_raw(path: Path) -> dict[str, Any]:
+    try:
+        text = Path(path).read_text()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario ({exc.__class__.__name__})") from None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ScenarioError(f"{path}: not valid YAML{where}") from None
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path}: a scenario is a YAML mapping, got {type(raw).__name__}")
+    return raw
+
+
+def load_scenario(path: Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load, apply ``--set`` overrides and validate; one ScenarioError line on bad input."""
+    raw = load_raw(path)
+    for assignment in overrides:
+        apply_override(raw, assignment)
+    return scenario_from_mapping(raw, str(path))
+
+
+def scenario_from_yaml(text: str, source: str = "<embedded scenario>") -> Scenario:
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise ScenarioError(f"{source}: not valid YAML") from None
+    return scenario_from_mapping(raw, source)
+
+
+def resolved_yaml(scenario: Scenario) -> str:
+    """The fully resolved scenario (every default filled in) as YAML."""
+    data = scenario.model_dump(mode="json", by_alias=True)
+    return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)

@@ -1,0 +1,75 @@
+"""A run's time series in compact arrays, built tick by tick (live) or from a log (replay).
+
+Metrics and figures read only this, so a live run and a log read back give the same summary.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avs_cli.logio.records import Tick
+
+
+@dataclass
+class TraceBuilder:
+    """Accumulates per-tick values; ``build()`` freezes them into a :class:`Trace`."""
+
+    start_ns: int | None = None
+    _rows: dict[str, list] = field(default_factory=lambda: {k: [] for k in Trace.FIELDS})
+
+    def add(self, tick: Tick, clipped_by_sim: bool = False) -> None:
+        s = tick.servo
+        if self.start_ns is None:
+            self.start_ns = tick.stamp_ns
+        r = self._rows
+        r["t_s"].append((tick.stamp_ns - self.start_ns) * 1e-9)
+        r["affine"].append(s.affine)
+        r["point_error_px"].append(np.linalg.norm(s.points - s.points_desired, axis=1))
+        r["command"].append(s.command)
+        r["command_applied"].append(s.command_applied)
+        r["clipped"].append(bool(np.any(s.command != s.command_applied)) or clipped_by_sim)
+        r["lost"].append(np.asarray(s.tracker_lost, bool))
+        r["scores"].append(s.tracker_scores)
+        r["J_a_err"].append(float(np.linalg.norm(s.J_a_hat - tick.truth.J_a_true)))
+        r["J_x_err"].append(float(np.linalg.norm(s.J_x_hat - tick.truth.J_x_true)))
+        r["J_a_norm"].append(float(np.linalg.norm(s.J_a_hat)))
+        r["J_x_norm"].append(float(np.linalg.norm(s.J_x_hat)))
+
+    def build(self) -> "Trace":
+        arrays = {k: np.asarray(v) for k, v in self._rows.items()}
+        return Trace(**arrays)
+
+    def __len__(self) -> int:
+        return len(self._rows["t_s"])
+
+
+@dataclass(frozen=True, eq=False)
+class Trace:
+    """Per-tick arrays, K ticks: t_s (K,) [s since the first tick], affine (K, 4),
+    point_error_px (K, P), command / command_applied (K, n), clipped (K,), lost (K, P),
+    scores (K, P), J_a_err / J_x_err (K,) Frobenius ‖Ĵ - J‖, J_a_norm / J_x_norm (K,)."""
+
+    FIELDS = (
+        "t_s", "affine", "point_error_px", "command", "command_applied", "clipped", "lost",
+        "scores", "J_a_err", "J_x_err", "J_a_norm", "J_x_norm",
+    )
+
+    t_s: np.ndarray
+    affine: np.ndarray
+    point_error_px: np.ndarray
+    command: np.ndarray
+    command_applied: np.ndarray
+    clipped: np.ndarray
+    lost: np.ndarray
+    scores: np.ndarray
+    J_a_err: np.ndarray
+    J_x_err: np.ndarray
+    J_a_norm: np.ndarray
+    J_x_norm: np.ndarray
+
+    @property
+    def affine_error(self) -> np.ndarray:
+        """(K, 4) x_a - x_ad."""
+        return self.affine - np.array([0.0, 0.0, 1.0, 0.0])

@@ -1,0 +1,177 @@
+"""Message definitions (ros2msg text) for every topic of an avs log.
+
+Each ``*_SCHEMA`` constant is the full text a ROS 2 MCAP file embeds as the schema of a channel:
+the type's own definition, then one block per dependency, each introduced by a line of 80
+``=`` and a ``MSG: pkg/Type`` line, as rosbag2 and ``mcap_ros2`` write and read them. The
+``*_MSG`` constants are the types' own definitions (what a ``.msg`` file holds).
+
+Field names are lower case (``j_a_hat`` for the paper's Ĵ_a) because rosidl, and the parser
+``mcap_ros2`` vendors from it, reject upper-case field names. Our two types state every field's
+unit in a comment: the definitions travel inside the log, so a reader of the file alone has them.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+#: The separator line between a definition and each of its dependencies.
+DEPENDENCY_SEPARATOR: Final = "=" * 80
+
+TIME_TYPE: Final = "builtin_interfaces/msg/Time"
+TIME_MSG: Final = """\
+# Time since the log's epoch (avs logs: simulated time, never the wall clock).
+int32 sec       # [s]
+uint32 nanosec  # [ns], 0 <= nanosec < 1e9
+"""
+
+HEADER_TYPE: Final = "std_msgs/msg/Header"
+HEADER_MSG: Final = """\
+# Standard metadata for higher-level stamped data types.
+builtin_interfaces/Time stamp  # simulated time of the control tick
+string frame_id                # frame this data is associated with
+"""
+
+STRING_TYPE: Final = "std_msgs/msg/String"
+STRING_MSG: Final = """\
+string data
+"""
+
+IMAGE_TYPE: Final = "sensor_msgs/msg/Image"
+IMAGE_MSG: Final = """\
+# An uncompressed image. (0, 0) is at the top-left corner of the image.
+std_msgs/Header header  # stamp: acquisition time; frame_id: the camera (optical) frame
+uint32 height           # image height, that is, number of rows [px]
+uint32 width            # image width, that is, number of columns [px]
+string encoding         # pixel encoding (avs: mono8)
+uint8 is_bigendian      # is this data bigendian?
+uint32 step             # full row length [bytes]
+uint8[] data            # actual matrix data, size is (step * rows)
+"""
+
+JOINT_STATE_TYPE: Final = "sensor_msgs/msg/JointState"
+JOINT_STATE_MSG: Final = """\
+# The state of a set of torque controlled joints; all arrays have the length of name, or 0.
+std_msgs/Header header
+string[] name       # joint names
+float64[] position  # [rad] (revolute) or [m] (prismatic)
+float64[] velocity  # [rad/s] or [m/s]
+float64[] effort    # [Nm] or [N]
+"""
+
+VECTOR3_TYPE: Final = "geometry_msgs/msg/Vector3"
+VECTOR3_MSG: Final = """\
+# A vector in free space.
+float64 x
+float64 y
+float64 z
+"""
+
+QUATERNION_TYPE: Final = "geometry_msgs/msg/Quaternion"
+QUATERNION_MSG: Final = """\
+# An orientation in free space in quaternion form.
+float64 x 0
+float64 y 0
+float64 z 0
+float64 w 1
+"""
+
+TRANSFORM_TYPE: Final = "geometry_msgs/msg/Transform"
+TRANSFORM_MSG: Final = """\
+# The transform between two coordinate frames in free space.
+Vector3 translation  # [m]
+Quaternion rotation  # unit quaternion
+"""
+
+TRANSFORM_STAMPED_TYPE: Final = "geometry_msgs/msg/TransformStamped"
+TRANSFORM_STAMPED_MSG: Final = """\
+# The pose of child_frame_id in header.frame_id.
+std_msgs/Header header
+string child_frame_id
+Transform transform
+"""
+
+TF_MESSAGE_TYPE: Final = "tf2_msgs/msg/TFMessage"
+TF_MESSAGE_MSG: Final = """\
+geometry_msgs/TransformStamped[] transforms
+"""
+
+SERVO_STEP_TYPE: Final = "avs_msgs/msg/ServoStep"
+SERVO_STEP_MSG: Final = """\
+# One control tick k of the adaptive visual servo (Hosoda, Ishida & Asada).
+# P tracked points, m = 2P image coordinates, n controlled joints. Matrices are row-major.
+# Image coordinates: (column, row) [px], origin at the centre of the top-left pixel.
+std_msgs/Header header      # stamp: simulated time of tick k; frame_id: camera
+uint32 step                 # tick index k [1]
+string[] joint_names        # the n controlled joints, in the column order of J and u
+string joint_unit           # unit of joint increments: deg or rad
+string angle_unit           # unit of the affine rotation phi: deg or rad
+float64[] points            # x(k), P x 2 [px]
+float64[] points_desired    # x_d, P x 2 [px]
+float64[4] affine           # x_a(k) = [d_x px, d_y px, lambda 1, phi angle_unit], eqs. (9)-(12)
+float64[4] affine_desired   # x_ad, same units as affine (normally [0, 0, 1, 0])
+bool affine_valid           # false when the affine fit was degenerate (det A <= 0, collinear)
+uint32 rows_j_a             # rows of j_a_hat (4) [1]
+float64[] j_a_hat           # J_a hat(k) after the eq. (4) update, 4 x n [px, 1 or angle_unit per joint_unit]
+uint32 rows_j_x             # rows of j_x_hat (m) [1]
+float64[] j_x_hat           # J_x hat(k) after the eq. (4) update, m x n [px per joint_unit]
+float64[] command           # u(k) from the control law, n [joint_unit per tick]
+float64[] command_applied   # u(k) after limits, sent to the robot, n [joint_unit per tick]
+float64[] tracker_scores    # per template: mean absolute difference at the best match, P [grey levels]
+bool[] tracker_lost         # per template: the tracker lost it at k, P
+bool estimator_skipped      # the estimator skipped the update at k
+"""
+
+TRUTH_STEP_TYPE: Final = "avs_msgs/msg/TruthStep"
+TRUTH_STEP_MSG: Final = """\
+# Ground truth at tick k, for evaluation only: the servo never sees it.
+# Shapes and units as in avs_msgs/ServoStep of the same tick (same stamp and step).
+std_msgs/Header header   # stamp: simulated time of tick k; frame_id: camera
+uint32 step              # tick index k [1]
+float64[] points_true    # projected marker centres, P x 2 [px]
+float64[] j_a_true       # finite-difference J_a of the true projection, 4 x n [px, 1 or angle_unit per joint_unit]
+float64[] j_x_true       # finite-difference J_x of the true projection, m x n [px per joint_unit]
+float64[16] w_t_c        # w_T_c: camera pose in the world frame, 4 x 4 row-major [m] (exact; /tf rounds it)
+float64[16] w_t_t        # w_T_t: target pose in the world frame, 4 x 4 row-major [m]
+"""
+
+
+def _schema(own: str, *dependencies: tuple[str, str]) -> str:
+    """Concatenate a definition with its dependencies the way ROS 2 MCAP files embed them."""
+    blocks = [own]
+    for typename, text in dependencies:
+        package, _, name = typename.split("/")
+        blocks.append(f"{DEPENDENCY_SEPARATOR}\nMSG: {package}/{name}\n{text}")
+    return "".join(blocks)
+
+
+_HEADER_DEPS: Final = ((HEADER_TYPE, HEADER_MSG), (TIME_TYPE, TIME_MSG))
+
+STRING_SCHEMA: Final = _schema(STRING_MSG)
+IMAGE_SCHEMA: Final = _schema(IMAGE_MSG, *_HEADER_DEPS)
+JOINT_STATE_SCHEMA: Final = _schema(JOINT_STATE_MSG, *_HEADER_DEPS)
+TF_MESSAGE_SCHEMA: Final = _schema(
+    TF_MESSAGE_MSG,
+    (TRANSFORM_STAMPED_TYPE, TRANSFORM_STAMPED_MSG),
+    *_HEADER_DEPS,
+    (TRANSFORM_TYPE, TRANSFORM_MSG),
+    (VECTOR3_TYPE, VECTOR3_MSG),
+    (QUATERNION_TYPE, QUATERNION_MSG),
+)
+SERVO_STEP_SCHEMA: Final = _schema(SERVO_STEP_MSG, *_HEADER_DEPS)
+TRUTH_STEP_SCHEMA: Final = _schema(TRUTH_STEP_MSG, *_HEADER_DEPS)
+
+#: Full embedded schema text per message type, for every type an avs log uses.
+SCHEMAS: Final[dict[str, str]] = {
+    STRING_TYPE: STRING_SCHEMA,
+    IMAGE_TYPE: IMAGE_SCHEMA,
+    JOINT_STATE_TYPE: JOINT_STATE_SCHEMA,
+    TF_MESSAGE_TYPE: TF_MESSAGE_SCHEMA,
+    SERVO_STEP_TYPE: SERVO_STEP_SCHEMA,
+    TRUTH_STEP_TYPE: TRUTH_STEP_SCHEMA,
+}
+
+#: Our own types' definitions (the standard ones are in every ROS 2 type store).
+OWN_MSGS: Final[dict[str, str]] = {
+    SERVO_STEP_TYPE: SERVO_STEP_MSG,
+    TRUTH_STEP_TYPE: TRUTH_STEP_MSG,
+}

@@ -1,0 +1,294 @@
+"""Reading avs MCAP logs back: ticks, metadata, the scenario, a summary.
+
+Every reader walks the file's records front to back and parses a record only once all of its
+bytes are in the file. A complete file and one that never got its summary and footer (a
+killed run) therefore read the same way: the truncated one simply ends after its last complete
+chunk, with ``is_truncated(path)`` (and ``summarize(path).truncated``) saying so. Records are
+parsed by ``mcap``'s own record classes; only the framing (opcode, length) is done here, because
+``mcap.StreamReader`` raises assorted errors (EndOfFile, struct.error, zstd errors) at a cut.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any, Final
+
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import breakup_chunk
+from mcap.data_stream import ReadDataStream
+
+from avs_cli.errors import LogError
+from avs_cli.logio.convert import (
+    REQUIRED_TICK_TOPICS,
+    TOPIC_SCENARIO,
+    TOPICS,
+    deserialize,
+    tick_from_messages,
+)
+from avs_cli.logio.mcap_sink import METADATA_NAME, SCENARIO_YAML_KEY
+from avs_cli.logio.records import Tick
+
+MAGIC: Final = b"\x89MCAP0\r\n"
+_PREFIX: Final = struct.Struct("<BQ")  # record opcode, length of the record body [bytes]
+_FOOTER_BODY_BYTES: Final = 8 + 8 + 4  # summary_start, summary_offset_start, summary_crc
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    """One topic of a log: its message type and how many messages it holds."""
+
+    topic: str
+    msgtype: str
+    message_count: int
+
+
+@dataclass(frozen=True)
+class LogSummary:
+    """What a log holds. Times are log times [ns, simulated]; None when it has no messages."""
+
+    topics: tuple[TopicSummary, ...]
+    message_count: int
+    start_ns: int | None
+    end_ns: int | None
+    #: True when the file has no footer (the run was killed): it ends at its last whole chunk
+    truncated: bool
+
+    def count(self, topic: str) -> int:
+        """Messages on ``topic`` (0 if the log has no such topic)."""
+        return sum(t.message_count for t in self.topics if t.topic == topic)
+
+
+class _RecordScan:
+    """Walks an MCAP file's data section record by record, stopping cleanly at a cut."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._file: IO[bytes] | None = None
+        self.size = 0
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+
+    def __enter__(self) -> _RecordScan:
+        try:
+            self._file = open(self.path, "rb")  # noqa: SIM115 - closed in __exit__
+        except OSError as error:
+            raise LogError(f"cannot open log {self.path}: {error.strerror}") from error
+        self.size = os.fstat(self._file.fileno()).st_size
+        if self._file.read(len(MAGIC)) != MAGIC:
+            self._file.close()
+            raise LogError(f"{self.path} is not an MCAP file (no MCAP magic at its start)")
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    @property
+    def file(self) -> IO[bytes]:
+        assert self._file is not None, "use _RecordScan as a context manager"
+        return self._file
+
+    def has_footer(self) -> bool:
+        """Whether the file ends in a footer record and the closing magic, i.e. was finished."""
+        tail_bytes = _PREFIX.size + _FOOTER_BODY_BYTES + len(MAGIC)
+        if self.size < len(MAGIC) + tail_bytes:
+            return False
+        position = self.file.tell()
+        self.file.seek(self.size - tail_bytes)
+        tail = self.file.read(tail_bytes)
+        self.file.seek(position)
+        opcode, length = _PREFIX.unpack_from(tail)
+        return opcode == Opcode.FOOTER and length == _FOOTER_BODY_BYTES and tail.endswith(MAGIC)
+
+    def records(self, *, open_chunks: bool = True) -> Iterator[object]:
+        """The data section's records, chunk contents inlined (or chunks skipped unread).
+
+        Stops at the DataEnd record or at the first record the file doesn't hold whole.
+        """
+        f = self.file
+        f.seek(len(MAGIC))
+        position = len(MAGIC)
+        while position + _PREFIX.size <= self.size:
+            opcode, length = _PREFIX.unpack(f.read(_PREFIX.size))
+            position += _PREFIX.size
+            if position + length > self.size or opcode in (Opcode.DATA_END, Opcode.FOOTER):
+                return
+            position += length
+            if (opcode == Opcode.CHUNK and not open_chunks) or opcode not in _PARSED:
+                f.seek(length, io.SEEK_CUR)
+                continue
+            body = ReadDataStream(io.BytesIO(f.read(length)))
+            try:
+                if opcode == Opcode.CHUNK:
+                    records = breakup_chunk(Chunk.read(body))
+                elif opcode == Opcode.MESSAGE:
+                    records = [Message.read(body, length)]
+                else:
+                    records = [_PARSED[opcode].read(body)]  # type: ignore[attr-defined]
+            except (McapError, ValueError, struct.error) as error:  # zstd errors are ValueErrors
+                raise LogError(
+                    f"{self.path}: corrupt {Opcode(opcode).name} record ending at byte"
+                    f" {position}: {error}"
+                ) from error
+            for record in records:
+                if isinstance(record, Schema):
+                    self.schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    self.channels[record.id] = record
+                yield record
+
+    def messages(self) -> Iterator[tuple[Channel, str, Message]]:
+        """(channel, schema name, message) for every message, in file order."""
+        for record in self.records():
+            if isinstance(record, Message):
+                channel = self.channels.get(record.channel_id)
+                if channel is None:
+                    raise LogError(
+                        f"{self.path}: message on channel {record.channel_id} before its channel record"
+                    )
+                schema = self.schemas.get(channel.schema_id)
+                yield channel, schema.name if schema is not None else "", record
+
+
+_PARSED: Final[dict[int, type]] = {
+    Opcode.CHUNK: Chunk,
+    Opcode.MESSAGE: Message,
+    Opcode.SCHEMA: Schema,
+    Opcode.CHANNEL: Channel,
+    Opcode.METADATA: Metadata,
+}
+
+
+def is_truncated(path: str | Path) -> bool:
+    """True when the log never got its footer (its run was killed): it ends at a cut."""
+    with _RecordScan(path) as scan:
+        return not scan.has_footer()
+
+
+def read_ticks(path: str | Path) -> Iterator[Tick]:
+    """Every whole tick of the log, in the order written.
+
+    Topics other than the tick topics are skipped. On a truncated log the ticks of its complete
+    chunks are yielded and iteration ends cleanly; a tick split by the cut is dropped. Arrays in
+    the ticks are read-only views on the message bytes.
+    """
+    with _RecordScan(path) as scan:
+        pending: dict[int, dict[str, Any]] = {}
+        for channel, schema_name, message in scan.messages():
+            topic = channel.topic
+            if topic not in REQUIRED_TICK_TOPICS:
+                continue
+            expected = TOPICS[topic]
+            if schema_name != expected:
+                raise LogError(f"{scan.path}: topic {topic} has type {schema_name!r}, expected {expected}")
+            parts = pending.setdefault(message.log_time, {})
+            parts[topic] = deserialize(message.data, expected)
+            if len(parts) == len(REQUIRED_TICK_TOPICS):
+                del pending[message.log_time]
+                yield tick_from_messages(message.log_time, parts)
+        if pending and scan.has_footer():
+            stamp, parts = next(iter(pending.items()))
+            missing = ", ".join(sorted(REQUIRED_TICK_TOPICS - parts.keys()))
+            raise LogError(f"{scan.path}: the tick at {stamp} ns lacks {missing}")
+
+
+def read_metadata(path: str | Path) -> dict[str, str]:
+    """The run's key/value metadata (the MCAP metadata record ``avs``)."""
+    with _RecordScan(path) as scan:
+        for record in scan.records(open_chunks=False):
+            if isinstance(record, Metadata) and record.name == METADATA_NAME:
+                return dict(record.metadata)
+    raise LogError(f"{path} has no {METADATA_NAME!r} metadata record: not an avs log")
+
+
+def read_scenario_yaml(path: str | Path) -> str:
+    """The fully resolved scenario YAML the run was made from (its /avs/scenario message)."""
+    with _RecordScan(path) as scan:
+        for channel, schema_name, message in scan.messages():
+            if channel.topic == TOPIC_SCENARIO:
+                return str(deserialize(message.data, TOPICS[TOPIC_SCENARIO]).data)
+    # A run killed before its first chunk reached the disk still has the metadata record.
+    metadata = read_metadata(path)
+    if SCENARIO_YAML_KEY in metadata:
+        return metadata[SCENARIO_YAML_KEY]
+    raise LogError(f"{path} holds no scenario (neither {TOPIC_SCENARIO} nor metadata {SCENARIO_YAML_KEY!r})")
+
+
+def summarize(path: str | Path) -> LogSummary:
+    """Topics with message types and counts, first and last log time, and truncation.
+
+    A finished log answers from its summary section; a truncated one is scanned.
+    """
+    with _RecordScan(path) as scan:
+        if scan.has_footer():
+            summary = _summary_section(scan)
+            if summary is not None:
+                return summary
+        counts: dict[int, int] = {}
+        start_ns: int | None = None
+        end_ns: int | None = None
+        for channel, _, message in scan.messages():
+            counts[channel.id] = counts.get(channel.id, 0) + 1
+            start_ns = message.log_time if start_ns is None else min(start_ns, message.log_time)
+            end_ns = message.log_time if end_ns is None else max(end_ns, message.log_time)
+        return _log_summary(scan.channels, scan.schemas, counts, start_ns, end_ns, truncated=not scan.has_footer())
+
+
+def _summary_section(scan: _RecordScan) -> LogSummary | None:
+    scan.file.seek(0)
+    try:
+        summary = make_reader(scan.file).get_summary()
+    except (McapError, ValueError, struct.error) as error:
+        raise LogError(f"{scan.path}: corrupt summary section: {error}") from error
+    if summary is None or summary.statistics is None:
+        return None
+    stats = summary.statistics
+    return _log_summary(
+        summary.channels,
+        summary.schemas,
+        dict(stats.channel_message_counts),
+        stats.message_start_time if stats.message_count else None,
+        stats.message_end_time if stats.message_count else None,
+        truncated=False,
+    )
+
+
+def _log_summary(
+    channels: dict[int, Channel],
+    schemas: dict[int, Schema],
+    counts: dict[int, int],
+    start_ns: int | None,
+    end_ns: int | None,
+    *,
+    truncated: bool,
+) -> LogSummary:
+    topics = tuple(
+        TopicSummary(
+            topic=channel.topic,
+            msgtype=schemas[channel.schema_id].name if channel.schema_id in schemas else "",
+            message_count=counts.get(channel.id, 0),
+        )
+        for channel in sorted(channels.values(), key=lambda c: c.id)
+    )
+    return LogSummary(
+        topics=topics,
+        message_count=sum(counts.values()),
+        start_ns=start_ns,
+        end_ns=end_ns,
+        truncated=truncated,
+    )

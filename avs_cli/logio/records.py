@@ -1,0 +1,57 @@
+"""The record of one control tick as every log sink writes it and every reader returns it.
+
+All times are simulated: ``stamp_ns`` = the scenario's start epoch + k * period, never the
+wall clock. Poses are 4x4 homogeneous matrices, ``w_T_c`` the camera pose in the world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from avs_cli.core.records import ServoStep
+
+
+@dataclass(frozen=True, eq=False)
+class JointState:
+    """All arm joints (the locked one included): positions [rad], velocities [rad/s]."""
+
+    names: tuple[str, ...]
+    position_rad: np.ndarray
+    velocity_rad_s: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class TruthStep:
+    """Ground truth at tick k, for evaluation only (the servo pipeline never sees it).
+
+    ``J_a_true`` (4, n) and ``J_x_true`` (m, n): finite-difference Jacobians of the true
+    projection with respect to the controlled joints, in the servo's units
+    ([px or λ or φ-unit] per joint_unit). ``points_true`` (P, 2) [px]: projected marker centres.
+    """
+
+    step: int
+    points_true: np.ndarray
+    J_a_true: np.ndarray
+    J_x_true: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Tick:
+    """Everything logged at one control tick."""
+
+    stamp_ns: int
+    #: (H, W) uint8 grey image the servo step saw at k
+    image: np.ndarray
+    joints: JointState
+    #: 4x4 camera pose in the world frame (true)
+    w_T_c: np.ndarray
+    #: 4x4 target pose in the world frame (true)
+    w_T_t: np.ndarray
+    servo: ServoStep
+    truth: TruthStep
+    #: controlled joint names, in the column order of Ĵ and u
+    controlled_joints: tuple[str, ...]
+    joint_unit: str
+    angle_unit: str
