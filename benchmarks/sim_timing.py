@@ -17,9 +17,14 @@ from avs_cli.sim import Motion, SimConfig, TargetConfig, World
 
 
 def main(ticks: int = 50) -> None:
-    config = SimConfig(target=TargetConfig(motions=(Motion("translate", (1.0, 0.0, 0.0), 0.25, 0.0, 2.0),)))
+    right = Motion("translate", (1.0, 0.0, 0.0), 0.25, 0.0, 2.0)
+    config = SimConfig(target=TargetConfig(motions=(right,)))
     rng = np.random.default_rng(0)
-    timings: dict[str, list[float]] = {"render": [], "command+advance": [], "truth (7 projections)": []}
+    timings: dict[str, list[float]] = {
+        "render": [],
+        "command+advance": [],
+        "truth (7 projections)": [],
+    }
     with World(config) as world:
         world.render()  # warm-up
         for _ in range(ticks):
@@ -41,7 +46,8 @@ def main(ticks: int = 50) -> None:
             timings["truth (7 projections)"].append(t3 - t2)
     total = [sum(parts) for parts in zip(*timings.values())]
     for name, values in {**timings, "total": total}.items():
-        print(f"{name:>24}: median {1e3 * statistics.median(values):6.2f} ms, max {1e3 * max(values):6.2f} ms")
+        median_ms, max_ms = 1e3 * statistics.median(values), 1e3 * max(values)
+        print(f"{name:>24}: median {median_ms:6.2f} ms, max {max_ms:6.2f} ms")
 
 
 if __name__ == "__main__":

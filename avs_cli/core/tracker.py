@@ -18,18 +18,17 @@ differences) against each template is smallest. This module reproduces that:
   minimum SAD wins (ties: the first in row-major order, smallest row then column). Around it
   a 1-D parabola is fitted along each axis through the SAD at the minimum and its two
   neighbours; the vertex offset is clamped to ±0.5 px and skipped (0) where the minimum lies
-  on the edge of the search window or the three values are not convex.
+  on the edge of the search window, the three values are not convex, or the minimum SAD is 0
+  (an exact match cannot be improved on, and the parabola would dip below zero).
   ``score`` = SAD / T² is the mean absolute difference per pixel [grey levels].
 
-How the exact SAD is computed fast (about 40-70 µs per 21×21 template and ±12 px window; see
-``tests/core/test_tracker.py`` for the brute-force cross-check): the search region (H, W) is
-flattened; a template placed at candidate offset (dy, dx) reads the T·W consecutive bytes
-starting at ``W·dy + dx`` of which only the first T of every W are template pixels. One copy
-gathers these runs for all candidates into a (n_candidates, T·W) array (long contiguous runs,
-so the copy is memcpy-speed), then ``cv2.absdiff`` against the template padded to width W,
-``cv2.bitwise_and`` with a mask that zeroes the W - T padding columns, and ``cv2.reduce`` sum
-give all SADs at once. It does about W/T ≈ 2× the arithmetic of the bare SAD, but in SIMD C
-instead of per-pixel Python or short numpy loops.
+How the exact SAD is computed fast (tens of µs per 21×21 template and ±12 px window; the tests
+cross-check it against a brute-force SAD): one copy gathers, for every horizontal shift dx, the
+column strip ``region[:, dx:dx+T]`` into contiguous memory; in a strip every vertical shift is
+then one contiguous run of T² bytes, so a second copy (memcpy-speed, long runs) lays out all
+n = (2·search_px + 1)² placements as an (n, T²) array. ``cv2.absdiff`` against the template
+repeated n times (``TrackerState.tiles``, built once by :func:`register` so that no frame
+allocates it) and a ``cv2.reduce`` row sum then give every SAD in SIMD C.
 
 Conventions: points are (column, row) [px] with the pixel-centre convention — the centre of
 pixel (0, 0) is at (0, 0). Images are 2-D ``uint8`` grey images, row-major (rows, columns).
@@ -41,7 +40,7 @@ first image returns the registered points exactly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -101,11 +100,14 @@ class TrackerState:
     convention). A lost template keeps its previous position.
     ``offsets``: (P, 2) float [px], registered point minus the centre pixel of its template
     (each component in [-0.5, 0.5]); added to every match.
+    ``tiles``: (P, n, T²) uint8, read-only, each flattened template repeated once per search
+    candidate, n = (2·search_px + 1)²; derived from ``templates`` by :func:`register`.
     """
 
     templates: np.ndarray
     positions: np.ndarray
     offsets: np.ndarray
+    tiles: np.ndarray = field(repr=False)
 
 
 def _check_image(image: np.ndarray) -> np.ndarray:
@@ -171,10 +173,16 @@ def register(image: np.ndarray, points: np.ndarray, config: TrackerConfig) -> Tr
                 "of margin"
             )
         templates.append(image[row - half : row + half + 1, col - half : col + half + 1].copy())
+    stacked = np.stack(templates)
+    candidates = (2 * config.search_px + 1) ** 2
+    tiles = np.repeat(stacked.reshape(len(stacked), 1, -1), candidates, axis=1)
+    for array in (stacked, tiles):
+        array.setflags(write=False)
     return TrackerState(
-        templates=np.stack(templates),
+        templates=stacked,
         positions=points.copy(),
         offsets=points - centres,
+        tiles=tiles,
     )
 
 
@@ -191,12 +199,14 @@ def sad_surface(region: np.ndarray, template: np.ndarray, tile: np.ndarray) -> n
     step_row, step_col = region.strides
     # strips[dx, y, c] = region[y, dx + c]: one column strip per horizontal shift
     strips = np.array(
-        as_strided(region, (n_cols, rows, side), (step_col, step_row, step_col), writeable=False)
+        as_strided(region, (n_cols, rows, side), (step_col, step_row, step_col), writeable=False),
+        order="C",  # the default "K" would keep the region's memory order
     )
     # runs[dx, dy, r·T + c] = strips[dx, dy + r, c]: each strip is contiguous, so a placement is
     # one run of T² bytes; np.array makes the fresh contiguous copy the in-place absdiff needs.
     runs = np.array(
-        as_strided(strips, (n_cols, n_rows, side * side), (rows * side, side, 1), writeable=False)
+        as_strided(strips, (n_cols, n_rows, side * side), (rows * side, side, 1), writeable=False),
+        order="C",
     ).reshape(n_cols * n_rows, side * side)
     cv2.absdiff(runs, tile[: n_cols * n_rows], dst=runs)
     sums = cv2.reduce(runs, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)
@@ -209,11 +219,15 @@ def _parabola_vertex(before: float, at: float, after: float) -> float:
     curvature = before - 2.0 * at + after
     if curvature <= 0.0:
         return 0.0
-    return float(np.clip(0.5 * (before - after) / curvature, -0.5, 0.5))
+    return min(max(0.5 * (before - after) / curvature, -0.5), 0.5)
 
 
 def _match(
-    image: np.ndarray, template: np.ndarray, centre: np.ndarray, config: TrackerConfig
+    image: np.ndarray,
+    template: np.ndarray,
+    tile: np.ndarray,
+    centre: np.ndarray,
+    config: TrackerConfig,
 ) -> tuple[np.ndarray, float] | None:
     """Best match (2,) [px] (column, row) of the template centre and its SAD, searching integer
     centres within ±search_px of ``centre`` (2,) int; None when no candidate fits the image."""
@@ -226,14 +240,17 @@ def _match(
     if col_lo > col_hi or row_lo > row_hi:
         return None
     region = image[row_lo - half : row_hi + half + 1, col_lo - half : col_hi + half + 1]
-    sad = sad_surface(region, template)
-    best_row, best_col = np.unravel_index(int(np.argmin(sad)), sad.shape)
+    sad = sad_surface(region, template, tile)
+    n_rows, n_cols = sad.shape
+    best_row, best_col = divmod(int(np.argmin(sad)), n_cols)  # first minimum in row-major order
     sub_col = sub_row = 0.0
-    if config.subpixel:
-        if 0 < best_col < sad.shape[1] - 1:
-            sub_col = _parabola_vertex(*(float(s) for s in sad[best_row, best_col - 1 : best_col + 2]))
-        if 0 < best_row < sad.shape[0] - 1:
-            sub_row = _parabola_vertex(*(float(s) for s in sad[best_row - 1 : best_row + 2, best_col]))
+    # SAD >= 0, so a zero minimum is already the continuous minimum: any parabola through it
+    # would dip below zero. Skipping it keeps exact matches exact.
+    if config.subpixel and sad[best_row, best_col] > 0:
+        if 0 < best_col < n_cols - 1:
+            sub_col = _parabola_vertex(*sad[best_row, best_col - 1 : best_col + 2].tolist())
+        if 0 < best_row < n_rows - 1:
+            sub_row = _parabola_vertex(*sad[best_row - 1 : best_row + 2, best_col].tolist())
     point = np.array([col_lo + best_col + sub_col, row_lo + best_row + sub_row])
     return point, float(sad[best_row, best_col])
 
@@ -251,10 +268,12 @@ def track(
     updated.
     """
     image = _check_image(image)
-    if state.templates.shape[1:] != (config.template_px, config.template_px):
+    side = config.template_px
+    candidates = (2 * config.search_px + 1) ** 2
+    if state.templates.shape[1:] != (side, side) or state.tiles.shape[1] < candidates:
         raise ServoError(
-            f"templates are {state.templates.shape[1]} px but tracker.template_px is "
-            f"{config.template_px}: register with the same config"
+            "the tracker state was registered with another tracker.template_px or a smaller "
+            "tracker.search_px: register with the same config"
         )
     area = config.template_px * config.template_px
     count = state.templates.shape[0]
@@ -263,7 +282,7 @@ def track(
     lost = np.ones(count, dtype=bool)
     centres = np.rint(state.positions - state.offsets).astype(int)
     for i in range(count):
-        found = _match(image, state.templates[i], centres[i], config)
+        found = _match(image, state.templates[i], state.tiles[i], centres[i], config)
         if found is None:
             continue
         match, sad = found
@@ -271,5 +290,10 @@ def track(
         if scores[i] <= config.lost_score:
             lost[i] = False
             points[i] = match + state.offsets[i]
-    new_state = TrackerState(templates=state.templates, positions=points.copy(), offsets=state.offsets)
+    new_state = TrackerState(
+        templates=state.templates,
+        positions=points.copy(),
+        offsets=state.offsets,
+        tiles=state.tiles,
+    )
     return new_state, points, scores, lost

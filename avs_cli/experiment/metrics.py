@@ -96,7 +96,7 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
             "final_point_error_px": float(pe[-1].max()) if pe.size else 0.0,
         }
         settle = sel & (t >= ph.end_s - SETTLE_WINDOW_S)
-        entry["back"] = bool(np.all(within[settle])) and t[sel][-1] >= ph.end_s - 2 * scenario.period_s
+        entry["back"] = bool(np.all(within[settle]) and t[sel][-1] >= ph.end_s - 2 * scenario.period_s)
         if ph.motion is not None:
             after = sel & (t >= ph.motion_end_s)
             idx = np.flatnonzero(after)

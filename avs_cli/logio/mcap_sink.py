@@ -18,7 +18,7 @@ from mcap.writer import CompressionType, Writer
 
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.convert import TOPICS, Serialized, serialize_scenario, serialize_tick
+from avs_cli.logio.convert import TOPICS, Serialized, serialize_scenario, serialize_tick, typestore
 from avs_cli.logio.records import Tick
 
 #: Name of the MCAP metadata record with the run's key/value metadata.
@@ -60,6 +60,7 @@ class McapSink:
                 raise LogError(f"MCAP metadata must map str to str; {key!r} maps to {value!r}")
         if SCENARIO_YAML_KEY not in self._metadata:
             raise LogError(f"MCAP metadata lacks {SCENARIO_YAML_KEY!r}: a log must carry its scenario")
+        typestore()  # build the CDR code now, not in the first tick's time budget
         try:
             self._stream = open(self._path, "wb")  # noqa: SIM115 - closed in __exit__
         except OSError as error:

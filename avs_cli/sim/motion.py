@@ -45,6 +45,17 @@ def excursion(motion: Motion, t_s: float) -> float:
     raise SimError(f"unknown motion profile {motion.profile!r}")
 
 
+def validate_motion(motion: Motion) -> None:
+    """Raise ``SimError`` (one line) if ``motion`` cannot be played."""
+    if motion.kind not in ("translate", "rotate"):
+        raise SimError(f"unknown motion kind {motion.kind!r}; use 'translate' or 'rotate'")
+    if motion.profile not in ("cosine", "triangle"):
+        raise SimError(f"unknown motion profile {motion.profile!r}; use 'cosine' or 'triangle'")
+    if not motion.end_s > motion.start_s:
+        raise SimError(f"motion end_s {motion.end_s} must be after start_s {motion.start_s}")
+    _unit(motion.axis)
+
+
 def _unit(axis: tuple[float, float, float]) -> npt.NDArray[np.float64]:
     a = np.asarray(axis, dtype=np.float64)
     norm = float(np.linalg.norm(a))

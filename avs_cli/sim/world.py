@@ -31,7 +31,7 @@ import pybullet as pb
 
 from avs_cli.errors import SimError
 from avs_cli.sim.config import PA10_JOINTS, SimConfig
-from avs_cli.sim.motion import Transform, target_offset
+from avs_cli.sim.motion import Transform, target_offset, validate_motion
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -148,14 +148,15 @@ class ArmKinematics:
             parent_T_joint = _translation(*xyz)
             parent_T_joint[:3, :3] = _rpy_matrix(*rpy)
             axis_el = joint.find("axis")
-            axis = np.array(
-                [float(v) for v in (axis_el.attrib["xyz"] if axis_el is not None else "1 0 0").split()]
-            )
+            axis_text = axis_el.attrib["xyz"] if axis_el is not None else "1 0 0"  # URDF default
+            axis = np.array([float(v) for v in axis_text.split()])
             kind = joint.attrib["type"]
             if kind not in ("revolute", "fixed"):
-                raise SimError(f"arm URDF joint {joint.attrib['name']!r} has unsupported type {kind!r}")
+                name = joint.attrib["name"]
+                raise SimError(f"arm URDF joint {name!r} has unsupported type {kind!r}")
+            unit_axis = axis / np.linalg.norm(axis)
             chain.append(
-                _ChainJoint(joint.attrib["name"], kind == "revolute", parent_T_joint, axis / np.linalg.norm(axis))
+                _ChainJoint(joint.attrib["name"], kind == "revolute", parent_T_joint, unit_axis)
             )
             parent = joint.find("parent")
             assert parent is not None
@@ -202,10 +203,14 @@ class World:
     def __init__(self, config: SimConfig) -> None:
         arm = config.arm
         if arm.locked_joint not in PA10_JOINTS:
-            raise SimError(f"locked_joint {arm.locked_joint!r} is not one of {', '.join(PA10_JOINTS)}")
+            raise SimError(
+                f"locked_joint {arm.locked_joint!r} is not one of {', '.join(PA10_JOINTS)}"
+            )
         unknown = sorted(set(arm.start_deg) - set(PA10_JOINTS))
         if unknown:
-            raise SimError(f"start_deg names unknown joints {unknown}; joints are {', '.join(PA10_JOINTS)}")
+            raise SimError(
+                f"start_deg names unknown joints {unknown}; joints are {', '.join(PA10_JOINTS)}"
+            )
         if arm.physics_dt_s <= 0.0 or config.period_s <= 0.0:
             raise SimError("period_s and physics_dt_s must be positive")
         substeps = round(config.period_s / arm.physics_dt_s)
@@ -213,13 +218,16 @@ class World:
             SUBSTEP_RELATIVE_TOLERANCE * config.period_s
         ):
             raise SimError(
-                f"period_s {config.period_s} is not an integer multiple of physics_dt_s {arm.physics_dt_s}"
+                f"period_s {config.period_s} is not an integer multiple of "
+                f"physics_dt_s {arm.physics_dt_s}"
             )
         if not 0.0 < arm.velocity_scale:
             raise SimError("velocity_scale must be positive")
         cam = config.camera
         if cam.width_px < 1 or cam.height_px < 1 or not 0.0 < cam.fov_deg < 180.0:
             raise SimError("camera needs a positive image size and 0 < fov_deg < 180")
+        for motion in config.target.motions:
+            validate_motion(motion)
         self._config = config
         self._substeps = substeps
         self._client: int | None = None
@@ -268,8 +276,12 @@ class World:
         urdf = resources.files("avs_cli.sim").joinpath(URDF_RESOURCE)
         with resources.as_file(urdf) as urdf_path:
             self._arm = pb.loadURDF(
-                str(urdf_path), useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid
+                str(urdf_path),
+                useFixedBase=True,
+                flags=pb.URDF_USE_INERTIA_FROM_FILE,
+                physicsClientId=cid,
             )
+            #: numpy forward kinematics of the same URDF, for truth at hypothetical joints
             self.kinematics = ArmKinematics(urdf_path.read_text())
 
         index: dict[str, int] = {}
@@ -281,8 +293,14 @@ class World:
                 flange_index = j
             if info[2] == pb.JOINT_REVOLUTE:
                 index[info[1].decode()] = j
-        if tuple(index) != PA10_JOINTS or self.kinematics.joint_names != PA10_JOINTS or flange_index < 0:
-            raise SimError(f"arm URDF must have revolute joints {PA10_JOINTS} and a {FLANGE_LINK!r} link")
+        if (
+            tuple(index) != PA10_JOINTS
+            or self.kinematics.joint_names != PA10_JOINTS
+            or flange_index < 0
+        ):
+            raise SimError(
+                f"arm URDF must have revolute joints {PA10_JOINTS} and a {FLANGE_LINK!r} link"
+            )
         for name in PA10_JOINTS:
             info = pb.getJointInfo(self._arm, index[name], physicsClientId=cid)
             lower.append(info[8])
@@ -299,7 +317,9 @@ class World:
         self._controlled_names = tuple(n for n in PA10_JOINTS if n != arm.locked_joint)
 
         start_rad = np.array([math.radians(arm.start_deg.get(n, 0.0)) for n in PA10_JOINTS])
-        outside = [n for n, q, lo, hi in zip(PA10_JOINTS, start_rad, lower, upper) if not lo <= q <= hi]
+        outside = [
+            n for n, q, lo, hi in zip(PA10_JOINTS, start_rad, lower, upper) if not lo <= q <= hi
+        ]
         if outside:
             raise SimError(f"start_deg is outside the joint limits for {', '.join(outside)}")
         for j, q in zip(self._joint_index, start_rad):
@@ -454,7 +474,9 @@ class World:
         self._cid()
         u = np.asarray(increment_rad, dtype=np.float64)
         if u.shape != (len(self._controlled_names),):
-            raise SimError(f"command needs {len(self._controlled_names)} joint increments, got shape {u.shape}")
+            raise SimError(
+                f"command needs {len(self._controlled_names)} joint increments, got shape {u.shape}"
+            )
         if not np.all(np.isfinite(u)):
             raise SimError("command contains a non-finite joint increment")
         wanted = self._targets_rad[self._controlled_mask] + u
@@ -527,7 +549,8 @@ class World:
         return cv2.cvtColor(rgba, cv2.COLOR_RGBA2GRAY)
 
     def intrinsics(self) -> FloatArray:
-        """Ground-truth camera matrix K (3, 3) [px] of ``render``; pixel (0, 0)'s centre is (0, 0)."""
+        """Ground-truth camera matrix K (3, 3) [px] of ``render``; pixel (0, 0)'s centre is
+        at (0, 0)."""
         self._cid()
         return self._K.copy()
 
@@ -548,7 +571,10 @@ class World:
         if q_controlled_rad is not None:
             qc = np.asarray(q_controlled_rad, dtype=np.float64)
             if qc.shape != (len(self._controlled_names),):
-                raise SimError(f"project_markers needs {len(self._controlled_names)} joint angles, got {qc.shape}")
+                raise SimError(
+                    f"project_markers needs {len(self._controlled_names)} joint angles, "
+                    f"got shape {qc.shape}"
+                )
             q[self._controlled_mask] = qc
         w_T_c = self.kinematics.w_T_tip(q) @ self._f_T_c
         R, p = w_T_c[:3, :3], w_T_c[:3, 3]

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from avs_cli.errors import SimError
 from avs_cli.sim.config import Motion
-from avs_cli.sim.motion import excursion, rotation_about, target_offset
+from avs_cli.sim.motion import excursion, rotation_about, target_offset, validate_motion
 
 RIGHT = Motion("translate", (1.0, 0.0, 0.0), 0.25, 4.0, 17.0)
 
@@ -28,7 +28,8 @@ def test_cosine_profile_is_one_half_at_a_quarter_of_the_interval() -> None:
 
 def test_triangle_profile_rises_linearly_and_returns() -> None:
     tri = Motion("translate", (0.0, 1.0, 0.0), 0.2, 0.0, 10.0, "triangle")
-    assert [excursion(tri, t) for t in (0.0, 2.5, 5.0, 7.5, 10.0)] == pytest.approx([0, 0.5, 1, 0.5, 0])
+    values = [excursion(tri, t) for t in (0.0, 2.5, 5.0, 7.5, 10.0)]
+    assert values == pytest.approx([0.0, 0.5, 1.0, 0.5, 0.0])
 
 
 def test_excursion_is_zero_outside_the_interval() -> None:
@@ -73,7 +74,9 @@ def test_overlapping_translations_add() -> None:
 def test_overlapping_rotations_compose_in_the_listed_order() -> None:
     a = Motion("rotate", (1.0, 0.0, 0.0), 20.0, 0.0, 2.0)
     b = Motion("rotate", (0.0, 1.0, 0.0), 30.0, 0.0, 2.0)
-    expected = rotation_about((0, 1, 0), math.radians(30)) @ rotation_about((1, 0, 0), math.radians(20))
+    rx = rotation_about((1.0, 0.0, 0.0), math.radians(20.0))
+    ry = rotation_about((0.0, 1.0, 0.0), math.radians(30.0))
+    expected = ry @ rx
     np.testing.assert_allclose(target_offset((a, b), 1.0)[:3, :3], expected, atol=1e-12)
 
 
@@ -95,7 +98,9 @@ def test_the_paper_path_returns_to_the_start_between_phases_and_at_the_end() -> 
     st.floats(-180.0, 180.0),
     st.floats(0.0, 10.0),
 )
-def test_target_offset_rotation_is_orthonormal(axis: tuple[float, float, float], deg: float, t_s: float) -> None:
+def test_target_offset_rotation_is_orthonormal(
+    axis: tuple[float, float, float], deg: float, t_s: float
+) -> None:
     R = target_offset((Motion("rotate", axis, deg, 0.0, 10.0),), t_s)[:3, :3]
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
     assert np.linalg.det(R) == pytest.approx(1.0)
@@ -104,3 +109,8 @@ def test_target_offset_rotation_is_orthonormal(axis: tuple[float, float, float],
 def test_a_zero_axis_is_rejected() -> None:
     with pytest.raises(SimError, match="zero vector"):
         target_offset((Motion("translate", (0.0, 0.0, 0.0), 0.1, 0.0, 1.0),), 0.5)
+
+
+def test_a_motion_that_ends_before_it_starts_is_rejected() -> None:
+    with pytest.raises(SimError, match="must be after start_s"):
+        validate_motion(Motion("translate", (1.0, 0.0, 0.0), 0.1, 5.0, 5.0))

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from importlib import resources
+from typing import NamedTuple
 
 import numpy as np
 import pybullet as pb
@@ -14,13 +16,21 @@ from avs_cli.sim.world import FLANGE_LINK, ArmKinematics
 
 #: PA10-7C specification: joint range [deg] and max speed [rad/s].
 SPEC_RANGE_DEG = {"S1": 177, "S2": 91, "S3": 174, "E1": 137, "E2": 255, "W1": 165, "W2": 360}
-SPEC_SPEED_RAD_S = {"S1": 1.0, "S2": 1.0, "S3": 2.0, "E1": 2.0, "E2": 2 * math.pi, "W1": 2 * math.pi, "W2": 2 * math.pi}
+SPEC_SPEED_RAD_S = {"S1": 1.0, "S2": 1.0, "S3": 2.0, "E1": 2.0}
+SPEC_SPEED_RAD_S |= {"E2": 2 * math.pi, "W1": 2 * math.pi, "W2": 2 * math.pi}
 #: base-to-shoulder + upper arm + forearm + wrist-to-flange [m]
 SPEC_REACH_M = 0.317 + 0.450 + 0.480 + 0.070
 
 
+class LoadedArm(NamedTuple):
+    client: int
+    body: int
+    joints: dict[str, int]  # name -> pybullet joint index
+    flange: int  # pybullet link index of the flange
+
+
 @pytest.fixture(scope="module")
-def arm() -> tuple[int, int, dict[str, int], int]:
+def arm() -> Iterator[LoadedArm]:
     client = pb.connect(pb.DIRECT)
     with resources.as_file(resources.files("avs_cli.sim").joinpath("pa10.urdf")) as path:
         body = pb.loadURDF(str(path), useFixedBase=True, physicsClientId=client)
@@ -31,7 +41,7 @@ def arm() -> tuple[int, int, dict[str, int], int]:
             joints[info[1].decode()] = j
         if info[12].decode() == FLANGE_LINK:
             flange = j
-    yield client, body, joints, flange
+    yield LoadedArm(client, body, joints, flange)
     pb.disconnect(physicsClientId=client)
 
 
@@ -39,7 +49,7 @@ def _kinematics() -> ArmKinematics:
     return ArmKinematics(resources.files("avs_cli.sim").joinpath("pa10.urdf").read_text())
 
 
-def _flange_pose(arm, q_rad) -> np.ndarray:  # type: ignore[no-untyped-def]
+def _flange_pose(arm: LoadedArm, q_rad: np.ndarray) -> np.ndarray:
     client, body, joints, flange = arm
     for name, q in zip(PA10_JOINTS, q_rad):
         pb.resetJointState(body, joints[name], float(q), physicsClientId=client)
@@ -50,12 +60,12 @@ def _flange_pose(arm, q_rad) -> np.ndarray:  # type: ignore[no-untyped-def]
     return T
 
 
-def test_the_urdf_has_seven_revolute_joints_named_s1_to_w2_base_to_tip(arm) -> None:  # type: ignore[no-untyped-def]
-    assert tuple(arm[2]) == PA10_JOINTS
+def test_the_urdf_has_seven_revolute_joints_named_s1_to_w2_base_to_tip(arm: LoadedArm) -> None:
+    assert tuple(arm.joints) == PA10_JOINTS
 
 
 @pytest.mark.parametrize("name", PA10_JOINTS)
-def test_joint_limits_are_the_pa10_7c_spec(arm, name: str) -> None:  # type: ignore[no-untyped-def]
+def test_joint_limits_are_the_pa10_7c_spec(arm: LoadedArm, name: str) -> None:
     client, body, joints, _ = arm
     info = pb.getJointInfo(body, joints[name], physicsClientId=client)
     lower, upper, effort, speed = info[8:12]
@@ -65,26 +75,26 @@ def test_joint_limits_are_the_pa10_7c_spec(arm, name: str) -> None:  # type: ign
     assert effort > 0.0
 
 
-def test_with_all_joints_zero_the_arm_points_straight_up(arm) -> None:  # type: ignore[no-untyped-def]
+def test_with_all_joints_zero_the_arm_points_straight_up(arm: LoadedArm) -> None:
     T = _flange_pose(arm, np.zeros(7))
     np.testing.assert_allclose(T[:3, 3], [0.0, 0.0, SPEC_REACH_M], atol=1e-9)
     np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, 1.0], atol=1e-9)
 
 
 @pytest.mark.parametrize("name", ["S2", "E1", "W1"])
-def test_a_positive_pitch_tilts_the_arm_toward_plus_x(arm, name: str) -> None:  # type: ignore[no-untyped-def]
+def test_a_positive_pitch_tilts_the_arm_toward_plus_x(arm: LoadedArm, name: str) -> None:
     q = np.zeros(7)
     q[PA10_JOINTS.index(name)] = math.radians(10.0)
     tool_z = _flange_pose(arm, q)[:3, 2]
     assert tool_z[0] > 0.1 and abs(tool_z[1]) < 1e-9
 
 
-def test_the_start_pose_makes_the_tool_axis_horizontal_along_plus_x(arm) -> None:  # type: ignore[no-untyped-def]
+def test_the_start_pose_makes_the_tool_axis_horizontal_along_plus_x(arm: LoadedArm) -> None:
     q = np.radians([0.0, 20.0, 0.0, 40.0, 0.0, 30.0, 0.0])
     np.testing.assert_allclose(_flange_pose(arm, q)[:3, 2], [1.0, 0.0, 0.0], atol=1e-9)
 
 
-def test_numpy_forward_kinematics_matches_pybullet(arm) -> None:  # type: ignore[no-untyped-def]
+def test_numpy_forward_kinematics_matches_pybullet(arm: LoadedArm) -> None:
     kinematics = _kinematics()
     rng = np.random.default_rng(7)
     for _ in range(20):

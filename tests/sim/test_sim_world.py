@@ -51,6 +51,13 @@ def test_the_start_pose_looks_horizontally_along_plus_x_with_image_up_world_up(c
         np.testing.assert_allclose(w_T_c[:3, 1], [0.0, 0.0, -1.0], atol=1e-9)  # image down
 
 
+def test_the_optical_centre_sits_offset_m_along_tool_z_from_the_flange(config: SimConfig) -> None:
+    with World(config) as world:
+        w_T_f = world.w_T_f()
+        expected = w_T_f[:3, 3] + config.camera.offset_m * w_T_f[:3, 2]
+        np.testing.assert_allclose(world.w_T_c()[:3, 3], expected, atol=1e-12)
+
+
 def test_the_target_starts_at_distance_on_the_optical_axis_with_camera_axes(config: SimConfig) -> None:
     with World(config) as world:
         c_T_t = np.linalg.inv(world.w_T_c()) @ world.w_T_t()
@@ -193,7 +200,8 @@ def test_a_target_translation_to_the_right_moves_every_marker_right_in_the_image
         projected = world.project_markers()
         rendered = match_to(disc_centroids(world.render()), projected)
         assert np.all(projected[:, 0] - projected0[:, 0] > 1.0)
-        np.testing.assert_allclose(projected[:, 1], projected0[:, 1], atol=0.01)  # arm settles slightly
+        # the arm settles a hair under gravity, so not exactly equal
+        np.testing.assert_allclose(projected[:, 1], projected0[:, 1], atol=0.01)
         assert np.all(np.sort(rendered[:, 0]) - np.sort(rendered0[:, 0]) > 1.0)
 
 

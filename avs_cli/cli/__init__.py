@@ -1,0 +1,50 @@
+"""The ``avs`` command line: thin commands that parse arguments and call the experiment layer.
+
+Every expected failure (:class:`~avs_cli.errors.AvsError`) becomes one line on stderr and
+exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from avs_cli import __version__
+from avs_cli.errors import AvsError
+
+app = typer.Typer(
+    name="avs",
+    help=(
+        "Adaptive, uncalibrated visual servoing with affine image features "
+        "(Hosoda, Ishida & Asada): run scenarios in a pybullet eye-in-hand simulation, "
+        "log every tick as MCAP, summarise and benchmark."
+    ),
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"avs {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+) -> None:
+    pass
+
+
+from avs_cli.cli import bench_cmd, run_cmd  # noqa: E402,F401  (registers the commands)
+
+
+def main() -> None:
+    try:
+        app(standalone_mode=True)
+    except AvsError as exc:
+        typer.echo(f"avs: error: {exc}", err=True)
+        sys.exit(2)

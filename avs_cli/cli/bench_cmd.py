@@ -1,0 +1,44 @@
+"""``avs bench``: where the time of a control tick goes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.table import Table
+
+from avs_cli.cli import app
+from avs_cli.cli.common import expected_errors, out
+from avs_cli.experiment.bench import benchmark
+from avs_cli.experiment.scenario import load_scenario
+
+
+@app.command("bench")
+@expected_errors
+def bench(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML.")] = Path("scenarios/hosoda1998.yaml"),
+    duration: Annotated[float, typer.Option(help="Seconds of simulated time to run.")] = 20.0,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", "-s", help="Scenario override KEY.PATH=VALUE.")] = None,
+    json_out: Annotated[Optional[Path], typer.Option("--json", help="Also write the figures as JSON.")] = None,
+) -> None:
+    """Benchmark the live loop: median ms per tick by stage and the speed as a multiple of real time."""
+    overrides = [*(set_ or []), f"duration_s={duration}"]
+    s = load_scenario(scenario, overrides)
+    motions_ok = [m for m in s.target.motions if m.end_s <= duration]
+    if len(motions_ok) != len(s.target.motions):
+        s = s.model_copy(update={"target": s.target.model_copy(update={"motions": motions_ok})})
+    result = benchmark(s)
+    table = Table(title=f"avs bench {s.name} ({result['image']}, {result['ticks']} ticks), medians")
+    table.add_column("stage")
+    table.add_column("ms / tick", justify="right")
+    for k, v in result["median_ms"].items():
+        table.add_row(k, f"{v:.3f}")
+    table.add_row("[bold]loop (sum of medians)[/]", f"[bold]{result['loop_ms_sum_of_medians']:.2f}[/]")
+    out.print(table)
+    out.print(f"real-time factor: {result['real_time_factor']:.2f}x (wall, incl. start-up), "
+              f"{result['real_time_factor_from_medians']:.2f}x (from medians); "
+              f"log: {result['log_bytes_per_tick'] / 1024:.1f} KiB per tick")
+    if json_out:
+        json_out.write_text(json.dumps(result, indent=2) + "\n")

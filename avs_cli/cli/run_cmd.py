@@ -1,0 +1,46 @@
+"""``avs run``: one scenario, closed loop, in the simulation."""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from avs_cli.cli import app
+from avs_cli.cli.common import console, expected_errors, out, progress_bar, summary_table
+from avs_cli.experiment.run import run_scenario
+from avs_cli.experiment.scenario import load_scenario
+
+
+@app.command("run")
+@expected_errors
+def run(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML, e.g. scenarios/hosoda1998.yaml.")],
+    set_: Annotated[
+        Optional[list[str]],
+        typer.Option("--set", "-s", metavar="KEY.PATH=VALUE",
+                     help="Override a scenario field (YAML value), e.g. --set controller.K_a='[0.05,0.05,0.8,1.5]'. Repeatable."),
+    ] = None,
+    out_dir: Annotated[
+        Optional[Path], typer.Option("--out", "-o", help="Output folder [default: results/<scenario name>/<run id>].")
+    ] = None,
+    no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip affine.png and points.png.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
+) -> None:
+    """Run a scenario closed loop: pybullet eye-in-hand simulation through the whole tracker ->
+    features -> estimator -> controller pipeline. Writes log.mcap, summary.json, scenario.yaml
+    (fully resolved), affine.png and points.png."""
+    s = load_scenario(scenario, set_ or [])
+    if out_dir is None:
+        run_id = dt.datetime.now().strftime("%Y%m%d-%H%M%S") + f"-seed{s.seed}"
+        out_dir = Path("results") / s.name / run_id
+    with progress_bar(f"avs run {s.name}", s.n_ticks, enabled=not quiet) as progress:
+        result = run_scenario(s, out_dir, progress=progress, figures=not no_figures)
+    if not quiet:
+        out.print(summary_table(result.summary))
+        verdict = "pass" if result.summary.get("paper_checks_pass") else "FAIL"
+        out.print(f"paper checks: {verdict}    outputs: {out_dir}")
+    if not result.summary.get("outcome", "").startswith("completed"):
+        console.print(f"[yellow]run ended early: {result.summary.get('outcome')}[/]")

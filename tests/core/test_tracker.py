@@ -1,0 +1,278 @@
+"""Specification of the minimum-SAD template tracker (paper §4.1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import cv2
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.lib.stride_tricks import sliding_window_view
+
+from avs_cli.core.tracker import (
+    TrackerConfig,
+    TrackerState,
+    detect_markers,
+    register,
+    sad_surface,
+    track,
+)
+from avs_cli.errors import ServoError
+
+SIZE = 512
+#: marker centres (column, row) [px], deliberately non-integer, a square slightly rotated
+CENTRES = np.array([[150.3, 140.6], [362.7, 151.2], [351.4, 365.9], [139.8, 352.25]])
+#: sub-pixel bits for cv2.circle(shift=...)
+AA_SHIFT = 4
+DISC_RADIUS_PX = 8.0
+BLOB_SIGMA_PX = 3.0
+BLOB_DEPTH = 200.0
+
+
+def disc_image(centres: np.ndarray, radius: float = DISC_RADIUS_PX) -> np.ndarray:
+    """White 512×512 image with dark anti-aliased discs at sub-pixel ``centres`` (P, 2)."""
+    image = np.full((SIZE, SIZE), 255, np.uint8)
+    scale = 1 << AA_SHIFT
+    for col, row in centres:
+        centre = (round(col * scale), round(row * scale))
+        cv2.circle(image, centre, round(radius * scale), 0, -1, cv2.LINE_AA, shift=AA_SHIFT)
+    return image
+
+
+def blob_image(centres: np.ndarray) -> np.ndarray:
+    """White 512×512 image with dark Gaussian blobs at ``centres`` (P, 2): an exact sub-pixel
+    shift of the scene is a shift of ``centres``."""
+    cols, rows = np.meshgrid(np.arange(SIZE, dtype=float), np.arange(SIZE, dtype=float))
+    darkness = np.zeros((SIZE, SIZE))
+    for col, row in centres:
+        darkness += np.exp(-((cols - col) ** 2 + (rows - row) ** 2) / (2 * BLOB_SIGMA_PX**2))
+    return np.rint(255.0 - BLOB_DEPTH * np.minimum(darkness, 1.0)).astype(np.uint8)
+
+
+def textured_base(seed: int, size: int = SIZE + 64) -> np.ndarray:
+    """Smooth random texture larger than the image, to crop shifted views from."""
+    noise = np.random.default_rng(seed).integers(0, 256, (size, size), dtype=np.uint8)
+    texture = cv2.GaussianBlur(noise, (0, 0), 2.0)
+    return cv2.normalize(texture, None, 0, 255, cv2.NORM_MINMAX)
+
+
+def view(base: np.ndarray, dx: int, dy: int) -> np.ndarray:
+    """The 512×512 view in which the scene appears moved by (+dx, +dy) px."""
+    margin = (base.shape[0] - SIZE) // 2
+    return base[margin - dy : margin - dy + SIZE, margin - dx : margin - dx + SIZE].copy()
+
+
+def brute_force_sad(region: np.ndarray, template: np.ndarray) -> np.ndarray:
+    """Reference SAD surface: every placement, in int64, no tricks."""
+    windows = sliding_window_view(region, template.shape).astype(np.int64)
+    return np.abs(windows - template.astype(np.int64)).sum(axis=(2, 3))
+
+
+def test_detection_finds_the_four_markers_top_left_top_right_bottom_right_bottom_left():
+    shuffled = CENTRES[[2, 0, 3, 1]]
+    points = detect_markers(disc_image(shuffled), TrackerConfig())
+    np.testing.assert_allclose(points, CENTRES, atol=0.25)  # binary-blob centroids
+
+
+def test_detection_ignores_dark_specks_smaller_than_the_minimum_area():
+    image = disc_image(CENTRES)
+    image[250:252, 250:252] = 0
+    points = detect_markers(image, TrackerConfig())
+    np.testing.assert_allclose(points, CENTRES, atol=0.25)  # binary-blob centroids
+
+
+def test_too_few_markers_raises_a_servo_error_that_names_the_threshold():
+    image = disc_image(CENTRES[:3])
+    with pytest.raises(ServoError, match=r"found 3 dark markers in the first image, need 4: check tracker\.dark_threshold"):
+        detect_markers(image, TrackerConfig())
+
+
+def test_a_template_that_would_leave_the_image_cannot_be_registered():
+    image = disc_image(CENTRES)
+    with pytest.raises(ServoError, match="leaves the 512x512 image"):
+        register(image, np.array([[5.0, 200.0]]), TrackerConfig())
+
+
+def test_an_even_template_side_is_rejected():
+    with pytest.raises(ServoError, match="template_px must be a positive odd integer"):
+        TrackerConfig(template_px=20)
+
+
+def test_the_unmoved_first_image_returns_the_registered_points_exactly():
+    image = disc_image(CENTRES)
+    config = TrackerConfig()
+    points0 = detect_markers(image, config)
+    _, points, scores, lost = track(register(image, points0, config), image, config)
+    np.testing.assert_array_equal(points, points0)
+    np.testing.assert_array_equal(scores, 0.0)
+    assert not lost.any()
+
+
+@pytest.mark.parametrize("dx, dy", [(0, 0), (3, -2), (-12, 12), (7, 11), (-5, -9)])
+def test_tracking_recovers_integer_shifts_exactly(dx, dy):
+    base = textured_base(seed=1)
+    config = TrackerConfig()
+    points0 = np.array([[100.0, 100.0], [400.0, 120.0], [390.0, 410.0], [110.0, 380.0]])
+    state = register(view(base, 0, 0), points0, config)
+    _, points, scores, lost = track(state, view(base, dx, dy), config)
+    np.testing.assert_array_equal(points, points0 + [dx, dy])
+    np.testing.assert_array_equal(scores, 0.0)
+    assert not lost.any()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    dx=st.floats(-3.0, 3.0, allow_nan=False),
+    dy=st.floats(-3.0, 3.0, allow_nan=False),
+)
+def test_tracking_recovers_subpixel_shifts_of_gaussian_blobs_within_0_15_px(dx, dy):
+    config = TrackerConfig()
+    state = register(blob_image(CENTRES), CENTRES, config)
+    _, points, _, lost = track(state, blob_image(CENTRES + [dx, dy]), config)
+    assert not lost.any()
+    np.testing.assert_allclose(points, CENTRES + [dx, dy], atol=0.15)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    dx=st.floats(-3.0, 3.0, allow_nan=False),
+    dy=st.floats(-3.0, 3.0, allow_nan=False),
+)
+def test_tracking_recovers_subpixel_shifts_of_antialiased_discs_within_0_2_px(dx, dy):
+    # A disc's SAD grows linearly with the shift (a V, not a parabola): the parabola vertex is
+    # biased by up to ~0.09 px, plus the 1/16 px rounding and the rasterisation of cv2.circle.
+    config = TrackerConfig()
+    state = register(disc_image(CENTRES), CENTRES, config)
+    _, points, _, lost = track(state, disc_image(CENTRES + [dx, dy]), config)
+    assert not lost.any()
+    np.testing.assert_allclose(points, CENTRES + [dx, dy], atol=0.2)
+
+
+def test_without_subpixel_refinement_the_points_move_by_whole_pixels():
+    config = TrackerConfig(subpixel=False)
+    state = register(blob_image(CENTRES), CENTRES, config)
+    _, points, _, _ = track(state, blob_image(CENTRES + [1.3, -0.8]), config)
+    steps = points - CENTRES
+    np.testing.assert_allclose(steps, np.rint(steps), atol=1e-12)
+
+
+def test_the_score_is_the_mean_absolute_difference_per_template_pixel():
+    base = textured_base(seed=2)
+    config = TrackerConfig(subpixel=False)
+    col, row = 200, 210
+    state = register(view(base, 0, 0), np.array([[col, row]], float), config)
+    image = view(base, 0, 0)
+    image[row, col] = 0 if image[row, col] >= 128 else 255
+    changed = abs(int(image[row, col]) - int(base[row + 32, col + 32]))
+    _, points, scores, lost = track(state, image, config)
+    np.testing.assert_array_equal(points, [[col, row]])
+    np.testing.assert_allclose(scores, [changed / config.template_px**2])
+    assert not lost.any()
+
+
+def test_a_template_moved_beyond_the_search_window_is_lost_and_keeps_its_last_position():
+    config = TrackerConfig()
+    state = register(disc_image(CENTRES), CENTRES, config)
+    moved = CENTRES.copy()
+    moved[1] += [config.search_px + config.template_px, 0.0]
+    new_state, points, _, lost = track(state, disc_image(moved), config)
+    np.testing.assert_array_equal(lost, [False, True, False, False])
+    np.testing.assert_array_equal(points[1], CENTRES[1])
+    np.testing.assert_array_equal(new_state.positions[1], CENTRES[1])
+
+
+def test_an_occluded_template_is_lost_while_the_others_are_tracked():
+    config = TrackerConfig()
+    image = disc_image(CENTRES)
+    state = register(image, CENTRES, config)
+    occluded = disc_image(CENTRES + [1.0, 2.0])
+    col, row = np.rint(CENTRES[2] + [1.0, 2.0]).astype(int)
+    occluded[row - 20 : row + 21, col - 20 : col + 21] = 255
+    _, points, scores, lost = track(state, occluded, config)
+    np.testing.assert_array_equal(lost, [False, False, True, False])
+    assert scores[2] > config.lost_score
+    np.testing.assert_array_equal(points[2], CENTRES[2])
+    np.testing.assert_allclose(points[[0, 1, 3]], CENTRES[[0, 1, 3]] + [1.0, 2.0], atol=0.15)
+
+
+def test_a_template_whose_window_leaves_the_image_is_lost_and_keeps_its_last_position():
+    config = TrackerConfig()
+    image = disc_image(CENTRES)
+    state = register(image, CENTRES, config)
+    off_image = TrackerState(
+        templates=state.templates,
+        positions=np.array([[-100.0, -100.0], *CENTRES[1:]]),
+        offsets=state.offsets,
+        tiles=state.tiles,
+    )
+    _, points, scores, lost = track(off_image, image, config)
+    np.testing.assert_array_equal(lost, [True, False, False, False])
+    assert np.isnan(scores[0])
+    np.testing.assert_array_equal(points[0], [-100.0, -100.0])
+
+
+def test_the_search_window_is_clipped_at_the_image_border():
+    base = textured_base(seed=3)
+    config = TrackerConfig()
+    half = config.template_px // 2
+    points0 = np.array([[half + 2.0, half + 3.0]])  # window reaches beyond the top-left corner
+    state = register(view(base, 0, 0), points0, config)
+    _, points, _, lost = track(state, view(base, -2, 4), config)
+    np.testing.assert_array_equal(points, points0 + [-2, 4])
+    assert not lost.any()
+
+
+def test_track_returns_a_new_state_and_leaves_the_input_state_unchanged():
+    config = TrackerConfig()
+    state = register(blob_image(CENTRES), CENTRES, config)
+    positions_before = state.positions.copy()
+    new_state, points, _, _ = track(state, blob_image(CENTRES + [2.0, 1.0]), config)
+    assert new_state is not state
+    np.testing.assert_array_equal(state.positions, positions_before)
+    np.testing.assert_array_equal(new_state.positions, points)
+    assert not np.shares_memory(new_state.positions, points)
+
+
+def test_a_second_frame_searches_around_the_last_position():
+    config = TrackerConfig()
+    state = register(blob_image(CENTRES), CENTRES, config)
+    step = np.array([10.0, -10.0])  # two steps of 10 px: the total 20 px exceeds ±search_px
+    state, _, _, _ = track(state, blob_image(CENTRES + step), config)
+    _, points, _, lost = track(state, blob_image(CENTRES + 2 * step), config)
+    assert not lost.any()
+    np.testing.assert_allclose(points, CENTRES + 2 * step, atol=0.15)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    side=st.sampled_from([1, 3, 7, 21]),
+    extra_rows=st.integers(0, 30),
+    extra_cols=st.integers(0, 30),
+)
+def test_the_sad_surface_equals_a_brute_force_sad_on_random_images(seed, side, extra_rows, extra_cols):
+    rng = np.random.default_rng(seed)
+    region = rng.integers(0, 256, (side + extra_rows, side + extra_cols), dtype=np.uint8)
+    template = rng.integers(0, 256, (side, side), dtype=np.uint8)
+    tile = np.repeat(template.reshape(1, -1), (extra_rows + 1) * (extra_cols + 1), axis=0)
+    np.testing.assert_array_equal(sad_surface(region, template, tile), brute_force_sad(region, template))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dx=st.integers(-12, 12), dy=st.integers(-12, 12))
+def test_the_picked_match_is_the_brute_force_minimum_sad_on_noisy_textured_images(seed, dx, dy):
+    rng = np.random.default_rng(seed)
+    base = textured_base(seed % 1000)
+    config = TrackerConfig(subpixel=False, lost_score=255.0)
+    points0 = np.array([[150.0, 160.0], [330.0, 300.0]])
+    state = register(view(base, 0, 0), points0, config)
+    noise = rng.integers(-40, 41, (SIZE, SIZE))
+    image = np.clip(view(base, dx, dy).astype(int) + noise, 0, 255).astype(np.uint8)
+    _, points, scores, _ = track(state, image, config)
+    half, reach = config.template_px // 2, config.search_px
+    for template, (col, row), point, score in zip(state.templates, points0.astype(int), points, scores):
+        region = image[row - reach - half : row + reach + half + 1, col - reach - half : col + reach + half + 1]
+        sad = brute_force_sad(region, template)
+        best_row, best_col = np.unravel_index(np.argmin(sad), sad.shape)
+        np.testing.assert_array_equal(point, [col - reach + best_col, row - reach + best_row])
+        assert score == sad.min() / template.size

@@ -1,0 +1,62 @@
+"""The import graph is the architecture: cli → experiment → {core, sim, logio}.
+
+The servo pipeline (core) is uncalibrated: it must not import the simulation, pybullet, the
+log layer or anything above it. sim and logio don't import each other.
+"""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "avs_cli"
+
+FORBIDDEN = {
+    "core": ("avs_cli.sim", "avs_cli.logio", "avs_cli.experiment", "avs_cli.cli", "pybullet", "matplotlib", "mcap", "rosbags"),
+    "sim": ("avs_cli.logio", "avs_cli.experiment", "avs_cli.cli", "avs_cli.core"),
+    "logio": ("avs_cli.sim", "avs_cli.experiment", "avs_cli.cli", "pybullet"),
+    "experiment": ("avs_cli.cli",),
+}
+
+
+def imported_modules(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+    return names
+
+
+@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
+def test_no_layer_imports_what_is_above_or_beside_it(layer):
+    offenders = []
+    for path in sorted((PACKAGE / layer).rglob("*.py")):
+        for name in imported_modules(path):
+            if any(name == bad or name.startswith(bad + ".") for bad in FORBIDDEN[layer]):
+                offenders.append(f"{path.relative_to(PACKAGE)} imports {name}")
+    assert not offenders, "\n".join(offenders)
+
+
+def test_importing_the_servo_step_loads_neither_pybullet_nor_the_simulation():
+    code = (
+        "import sys, avs_cli.core.step, avs_cli.core.tracker;"
+        "bad = [m for m in sys.modules if m == 'pybullet' or m.startswith('avs_cli.sim')];"
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_the_servo_step_signature_takes_only_an_image_and_its_own_state():
+    # The pipeline's inputs are the image, its own state and parameters, and (offline) the
+    # recorded applied command: nothing that could carry intrinsics, poses or kinematics.
+    import inspect
+
+    from avs_cli.core.step import servo_step
+
+    assert list(inspect.signature(servo_step).parameters) == ["state", "image", "params", "applied_prev"]
