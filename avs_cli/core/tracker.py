@@ -28,7 +28,8 @@ column strip ``region[:, dx:dx+T]`` into contiguous memory; in a strip every ver
 then one contiguous run of T² bytes, so a second copy (memcpy-speed, long runs) lays out all
 n = (2·search_px + 1)² placements as an (n, T²) array. ``cv2.absdiff`` against the template
 repeated n times (``TrackerState.tiles``, built once by :func:`register` so that no frame
-allocates it) and a ``cv2.reduce`` row sum then give every SAD in SIMD C.
+allocates it: fresh buffers of that size cost page faults that doubled the time) and a
+``cv2.reduce`` row sum then give every SAD in SIMD C.
 
 Conventions: points are (column, row) [px] with the pixel-centre convention — the centre of
 pixel (0, 0) is at (0, 0). Images are 2-D ``uint8`` grey images, row-major (rows, columns).
@@ -78,7 +79,9 @@ class TrackerConfig:
 
     def __post_init__(self) -> None:
         if self.template_px < 1 or self.template_px % 2 == 0:
-            raise ServoError(f"tracker.template_px must be a positive odd integer, got {self.template_px}")
+            raise ServoError(
+                f"tracker.template_px must be a positive odd integer, got {self.template_px}"
+            )
         if self.search_px < 0:
             raise ServoError(f"tracker.search_px must be >= 0, got {self.search_px}")
         if self.lost_score < 0:
@@ -88,7 +91,9 @@ class TrackerConfig:
         if not 0 < self.dark_threshold <= 255:
             raise ServoError(f"tracker.dark_threshold must be in 1..255, got {self.dark_threshold}")
         if self.min_marker_area_px < 1:
-            raise ServoError(f"tracker.min_marker_area_px must be >= 1, got {self.min_marker_area_px}")
+            raise ServoError(
+                f"tracker.min_marker_area_px must be >= 1, got {self.min_marker_area_px}"
+            )
 
 
 @dataclass(frozen=True, eq=False)

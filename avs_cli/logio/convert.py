@@ -27,7 +27,7 @@ from functools import cache
 from typing import Any, Final
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from avs_cli.core.records import ServoStep
@@ -127,9 +127,7 @@ def serialize_tick(tick: Tick) -> list[Serialized]:
     stamp = tick.stamp_ns
     image = np.asarray(tick.image)
     if image.ndim != 2 or image.dtype != np.uint8:
-        raise LogError(
-            f"tick image must be a 2-D uint8 array, got {image.ndim}-D {image.dtype}"
-        )
+        raise LogError(f"tick image must be a 2-D uint8 array, got {image.ndim}-D {image.dtype}")
     height, width = image.shape
     image_msg = types[msgs.IMAGE_TYPE](
         header=_header(stamp, CAMERA_FRAME),

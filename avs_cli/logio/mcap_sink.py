@@ -59,14 +59,18 @@ class McapSink:
             if not isinstance(key, str) or not isinstance(value, str):
                 raise LogError(f"MCAP metadata must map str to str; {key!r} maps to {value!r}")
         if SCENARIO_YAML_KEY not in self._metadata:
-            raise LogError(f"MCAP metadata lacks {SCENARIO_YAML_KEY!r}: a log must carry its scenario")
+            raise LogError(
+                f"MCAP metadata lacks {SCENARIO_YAML_KEY!r}: a log must carry its scenario"
+            )
         typestore()  # build the CDR code now, not in the first tick's time budget
         try:
             self._stream = open(self._path, "wb")  # noqa: SIM115 - closed in __exit__
         except OSError as error:
             raise LogError(f"cannot create log {self._path}: {error.strerror}") from error
         try:
-            writer = Writer(self._stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD)
+            writer = Writer(
+                self._stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD
+            )
             writer.start(profile=Profile.ROS2)
             writer.add_metadata(METADATA_NAME, self._metadata)
             for topic, msgtype in TOPICS.items():

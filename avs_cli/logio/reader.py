@@ -19,12 +19,12 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Final
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
-from mcap.data_stream import ReadDataStream
 
 from avs_cli.errors import LogError
 from avs_cli.logio.convert import (
@@ -159,7 +159,8 @@ class _RecordScan:
                 channel = self.channels.get(record.channel_id)
                 if channel is None:
                     raise LogError(
-                        f"{self.path}: message on channel {record.channel_id} before its channel record"
+                        f"{self.path}: message on channel {record.channel_id}"
+                        " before its channel record"
                     )
                 schema = self.schemas.get(channel.schema_id)
                 yield channel, schema.name if schema is not None else "", record
@@ -195,7 +196,9 @@ def read_ticks(path: str | Path) -> Iterator[Tick]:
                 continue
             expected = TOPICS[topic]
             if schema_name != expected:
-                raise LogError(f"{scan.path}: topic {topic} has type {schema_name!r}, expected {expected}")
+                raise LogError(
+                    f"{scan.path}: topic {topic} has type {schema_name!r}, expected {expected}"
+                )
             parts = pending.setdefault(message.log_time, {})
             parts[topic] = deserialize(message.data, expected)
             if len(parts) == len(REQUIRED_TICK_TOPICS):
@@ -219,14 +222,16 @@ def read_metadata(path: str | Path) -> dict[str, str]:
 def read_scenario_yaml(path: str | Path) -> str:
     """The fully resolved scenario YAML the run was made from (its /avs/scenario message)."""
     with _RecordScan(path) as scan:
-        for channel, schema_name, message in scan.messages():
+        for channel, _, message in scan.messages():
             if channel.topic == TOPIC_SCENARIO:
                 return str(deserialize(message.data, TOPICS[TOPIC_SCENARIO]).data)
     # A run killed before its first chunk reached the disk still has the metadata record.
     metadata = read_metadata(path)
     if SCENARIO_YAML_KEY in metadata:
         return metadata[SCENARIO_YAML_KEY]
-    raise LogError(f"{path} holds no scenario (neither {TOPIC_SCENARIO} nor metadata {SCENARIO_YAML_KEY!r})")
+    raise LogError(
+        f"{path} holds no scenario (neither {TOPIC_SCENARIO} nor metadata {SCENARIO_YAML_KEY!r})"
+    )
 
 
 def summarize(path: str | Path) -> LogSummary:
@@ -246,7 +251,9 @@ def summarize(path: str | Path) -> LogSummary:
             counts[channel.id] = counts.get(channel.id, 0) + 1
             start_ns = message.log_time if start_ns is None else min(start_ns, message.log_time)
             end_ns = message.log_time if end_ns is None else max(end_ns, message.log_time)
-        return _log_summary(scan.channels, scan.schemas, counts, start_ns, end_ns, truncated=not scan.has_footer())
+        return _log_summary(
+            scan.channels, scan.schemas, counts, start_ns, end_ns, truncated=not scan.has_footer()
+        )
 
 
 def _summary_section(scan: _RecordScan) -> LogSummary | None:

@@ -27,7 +27,7 @@ from types import TracebackType
 import cv2
 import numpy as np
 import numpy.typing as npt
-import pybullet as pb
+from avs_cli.sim._pybullet import pb
 
 from avs_cli.errors import SimError
 from avs_cli.sim.config import PA10_JOINTS, SimConfig

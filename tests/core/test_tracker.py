@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
-import cv2
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.lib.stride_tricks import sliding_window_view
@@ -42,10 +42,14 @@ def disc_image(centres: np.ndarray, radius: float = DISC_RADIUS_PX) -> np.ndarra
 def blob_image(centres: np.ndarray) -> np.ndarray:
     """White 512×512 image with dark Gaussian blobs at ``centres`` (P, 2): an exact sub-pixel
     shift of the scene is a shift of ``centres``."""
-    cols, rows = np.meshgrid(np.arange(SIZE, dtype=float), np.arange(SIZE, dtype=float))
     darkness = np.zeros((SIZE, SIZE))
+    reach = int(6 * BLOB_SIGMA_PX)  # beyond 6 σ a blob is below half a grey level
     for col, row in centres:
-        darkness += np.exp(-((cols - col) ** 2 + (rows - row) ** 2) / (2 * BLOB_SIGMA_PX**2))
+        c0, r0 = int(col) - reach, int(row) - reach
+        span = np.arange(2 * reach + 1)
+        cols, rows = np.meshgrid(c0 + span, r0 + span)
+        blob = np.exp(-((cols - col) ** 2 + (rows - row) ** 2) / (2 * BLOB_SIGMA_PX**2))
+        darkness[r0 : r0 + 2 * reach + 1, c0 : c0 + 2 * reach + 1] += blob
     return np.rint(255.0 - BLOB_DEPTH * np.minimum(darkness, 1.0)).astype(np.uint8)
 
 
@@ -83,7 +87,8 @@ def test_detection_ignores_dark_specks_smaller_than_the_minimum_area():
 
 def test_too_few_markers_raises_a_servo_error_that_names_the_threshold():
     image = disc_image(CENTRES[:3])
-    with pytest.raises(ServoError, match=r"found 3 dark markers in the first image, need 4: check tracker\.dark_threshold"):
+    message = r"found 3 dark markers in the first image, need 4: check tracker\.dark_threshold"
+    with pytest.raises(ServoError, match=message):
         detect_markers(image, TrackerConfig())
 
 
@@ -250,12 +255,15 @@ def test_a_second_frame_searches_around_the_last_position():
     extra_rows=st.integers(0, 30),
     extra_cols=st.integers(0, 30),
 )
-def test_the_sad_surface_equals_a_brute_force_sad_on_random_images(seed, side, extra_rows, extra_cols):
+def test_the_sad_surface_equals_a_brute_force_sad_on_random_images(
+    seed, side, extra_rows, extra_cols
+):
     rng = np.random.default_rng(seed)
     region = rng.integers(0, 256, (side + extra_rows, side + extra_cols), dtype=np.uint8)
     template = rng.integers(0, 256, (side, side), dtype=np.uint8)
     tile = np.repeat(template.reshape(1, -1), (extra_rows + 1) * (extra_cols + 1), axis=0)
-    np.testing.assert_array_equal(sad_surface(region, template, tile), brute_force_sad(region, template))
+    expected = brute_force_sad(region, template)
+    np.testing.assert_array_equal(sad_surface(region, template, tile), expected)
 
 
 @settings(max_examples=30, deadline=None)
@@ -270,8 +278,11 @@ def test_the_picked_match_is_the_brute_force_minimum_sad_on_noisy_textured_image
     image = np.clip(view(base, dx, dy).astype(int) + noise, 0, 255).astype(np.uint8)
     _, points, scores, _ = track(state, image, config)
     half, reach = config.template_px // 2, config.search_px
-    for template, (col, row), point, score in zip(state.templates, points0.astype(int), points, scores):
-        region = image[row - reach - half : row + reach + half + 1, col - reach - half : col + reach + half + 1]
+    for template, (col, row), point, score in zip(
+        state.templates, points0.astype(int), points, scores
+    ):
+        lo_row, lo_col = row - reach - half, col - reach - half
+        region = image[lo_row : row + reach + half + 1, lo_col : col + reach + half + 1]
         sad = brute_force_sad(region, template)
         best_row, best_col = np.unravel_index(np.argmin(sad), sad.shape)
         np.testing.assert_array_equal(point, [col - reach + best_col, row - reach + best_row])

@@ -1,4 +1,4 @@
-"""Synthetic ticks for the log I/O tests: plausible shapes and units, no simulation."""
+"""Fixtures for the log I/O tests."""
 
 from __future__ import annotations
 
@@ -7,96 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from logio_factories import METADATA, MakeTick, build_tick
 
-from avs_cli.core.records import ServoStep
 from avs_cli.logio.mcap_sink import McapSink
-from avs_cli.logio.records import JointState, Tick, TruthStep
-
-ARM_JOINTS = ("S1", "S2", "S3", "E1", "E2", "W1", "W2")
-CONTROLLED = ("S1", "S2", "E1", "E2", "W1", "W2")
-START_NS = 1_700_000_000_000_000_000
-PERIOD_NS = 33_000_000
-SCENARIO_YAML = "name: synthetic\nperiod_s: 0.033\nseed: 7\n"
-METADATA = {"scenario_yaml": SCENARIO_YAML, "avs_version": "0.1.0", "seed": "7"}
-
-MakeTick = Callable[..., Tick]
-
-
-def _pose(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    x, y, z, w = q / np.linalg.norm(q)
-    T = np.eye(4)
-    T[:3, :3] = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
-    T[:3, 3] = rng.normal(size=3)
-    return T
-
-
-def synthetic_image(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
-    """A render-like grey image: a smooth gradient, four dark discs, a little noise."""
-    rows, cols = np.mgrid[0 : shape[0], 0 : shape[1]]
-    image = 120.0 + 60.0 * cols / shape[1] + 20.0 * rows / shape[0]
-    for centre in rng.uniform(0.2, 0.8, size=(4, 2)) * shape:
-        image[(rows - centre[0]) ** 2 + (cols - centre[1]) ** 2 < (shape[0] / 20) ** 2] = 20.0
-    image += rng.normal(0.0, 2.0, size=shape)
-    return np.clip(image, 0, 255).astype(np.uint8)
-
-
-def build_tick(
-    k: int,
-    rng: np.random.Generator,
-    *,
-    shape: tuple[int, int] = (48, 64),
-    n_points: int = 4,
-    noise_image: bool = False,
-) -> Tick:
-    n = len(CONTROLLED)
-    m = 2 * n_points
-    image = (
-        rng.integers(0, 256, size=shape, dtype=np.uint8)
-        if noise_image
-        else synthetic_image(rng, shape)
-    )
-    servo = ServoStep(
-        step=k,
-        points=rng.uniform(0, 512, size=(n_points, 2)),
-        points_desired=rng.uniform(0, 512, size=(n_points, 2)),
-        affine=rng.normal(size=4),
-        affine_desired=np.array([0.0, 0.0, 1.0, 0.0]),
-        affine_valid=bool(k % 3),
-        J_a_hat=rng.normal(size=(4, n)),
-        J_x_hat=rng.normal(size=(m, n)),
-        command=rng.normal(size=n) * 1e-3,
-        command_applied=rng.normal(size=n) * 1e-3,
-        tracker_scores=rng.uniform(0, 30, size=n_points),
-        tracker_lost=rng.uniform(size=n_points) < 0.3,
-        estimator_skipped=bool(k % 2),
-    )
-    truth = TruthStep(
-        step=k,
-        points_true=rng.uniform(0, 512, size=(n_points, 2)),
-        J_a_true=rng.normal(size=(4, n)),
-        J_x_true=rng.normal(size=(m, n)),
-    )
-    return Tick(
-        stamp_ns=START_NS + k * PERIOD_NS,
-        image=image,
-        joints=JointState(
-            names=ARM_JOINTS,
-            position_rad=rng.uniform(-3, 3, size=len(ARM_JOINTS)),
-            velocity_rad_s=rng.normal(size=len(ARM_JOINTS)),
-        ),
-        w_T_c=_pose(rng),
-        w_T_t=_pose(rng),
-        servo=servo,
-        truth=truth,
-        controlled_joints=CONTROLLED,
-        joint_unit="deg",
-        angle_unit="deg",
-    )
+from avs_cli.logio.records import Tick
 
 
 @pytest.fixture

@@ -6,16 +6,16 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from logio_factories import METADATA
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import Writer
+from test_logio_roundtrip import assert_same_tick
 
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
 from avs_cli.logio.convert import TOPICS, serialize_scenario, serialize_tick
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.reader import read_metadata, read_ticks
-from conftest import METADATA
-from test_logio_roundtrip import assert_same_tick
 
 
 def test_the_constructor_does_not_create_the_file(tmp_path) -> None:
@@ -85,13 +85,17 @@ def test_unknown_extra_topics_are_skipped(tmp_path, make_tick) -> None:
         writer.start(profile="ros2")
         channel = {}
         for topic, msgtype in {**TOPICS, "/diagnostics": msgs.STRING_TYPE}.items():
-            schema = writer.register_schema(msgtype, SchemaEncoding.ROS2, msgs.SCHEMAS[msgtype].encode())
+            schema = writer.register_schema(
+                msgtype, SchemaEncoding.ROS2, msgs.SCHEMAS[msgtype].encode()
+            )
             channel[topic] = writer.register_channel(topic, MessageEncoding.CDR, schema)
         for tick in ticks:
             extra = serialize_scenario("not a tick", tick.stamp_ns)
             for message in [extra, *serialize_tick(tick), extra]:
                 topic = "/diagnostics" if message is extra else message.topic
-                writer.add_message(channel[topic], tick.stamp_ns, bytes(message.data), tick.stamp_ns)
+                writer.add_message(
+                    channel[topic], tick.stamp_ns, bytes(message.data), tick.stamp_ns
+                )
         writer.finish()
     read = list(read_ticks(path))
     assert len(read) == 3
@@ -107,10 +111,14 @@ def test_a_finished_log_with_an_incomplete_tick_raises(tmp_path, make_tick) -> N
         writer.start(profile="ros2")
         channel = {}
         for topic, msgtype in TOPICS.items():
-            schema = writer.register_schema(msgtype, SchemaEncoding.ROS2, msgs.SCHEMAS[msgtype].encode())
+            schema = writer.register_schema(
+                msgtype, SchemaEncoding.ROS2, msgs.SCHEMAS[msgtype].encode()
+            )
             channel[topic] = writer.register_channel(topic, MessageEncoding.CDR, schema)
         for message in serialize_tick(tick)[:-1]:  # no /truth/step
-            writer.add_message(channel[message.topic], tick.stamp_ns, bytes(message.data), tick.stamp_ns)
+            writer.add_message(
+                channel[message.topic], tick.stamp_ns, bytes(message.data), tick.stamp_ns
+            )
         writer.finish()
     with pytest.raises(LogError, match="lacks /truth/step"):
         list(read_ticks(path))

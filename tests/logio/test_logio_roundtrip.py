@@ -6,11 +6,11 @@ from dataclasses import fields
 
 import numpy as np
 import pytest
+from logio_factories import METADATA, SCENARIO_YAML
 
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.reader import is_truncated, read_scenario_yaml, read_ticks, summarize
 from avs_cli.logio.records import Tick
-from conftest import METADATA, SCENARIO_YAML
 
 
 def assert_same_value(name: str, written: object, read: object) -> None:

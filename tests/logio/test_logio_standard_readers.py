@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from logio_factories import METADATA, SCENARIO_YAML
 from mcap.reader import make_reader
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
@@ -15,7 +16,6 @@ from avs_cli.logio import msgs
 from avs_cli.logio.convert import TOPICS
 from avs_cli.logio.reader import read_metadata, read_scenario_yaml
 from avs_cli.logio.transforms import rotation_from_quaternion
-from conftest import METADATA, SCENARIO_YAML
 
 
 @pytest.fixture
@@ -72,7 +72,12 @@ def test_rosbags_deserializes_every_message_from_the_embedded_schema(log) -> Non
 
 def test_standard_schemas_match_the_ros2_humble_definitions() -> None:
     humble = get_typestore(Stores.ROS2_HUMBLE)
-    for typename in (msgs.IMAGE_TYPE, msgs.JOINT_STATE_TYPE, msgs.TF_MESSAGE_TYPE, msgs.STRING_TYPE):
+    for typename in (
+        msgs.IMAGE_TYPE,
+        msgs.JOINT_STATE_TYPE,
+        msgs.TF_MESSAGE_TYPE,
+        msgs.STRING_TYPE,
+    ):
         for name, (_, fielddefs) in get_types_from_msg(msgs.SCHEMAS[typename], typename).items():
             assert fielddefs == humble.fielddefs[name][1], name
 
@@ -86,7 +91,9 @@ def test_log_time_publish_time_and_header_stamp_are_the_tick_stamp(log) -> None:
             assert message.log_time == ticks[0].stamp_ns
             continue
         assert message.log_time in stamps
-        headers = [t.header for t in decoded.transforms] if channel.topic == "/tf" else [decoded.header]
+        headers = (
+            [t.header for t in decoded.transforms] if channel.topic == "/tf" else [decoded.header]
+        )
         for header in headers:
             assert header.stamp.sec * 1_000_000_000 + header.stamp.nanosec == message.log_time
 
@@ -112,7 +119,9 @@ def test_every_chunk_is_zstd_compressed(log) -> None:
 
 def test_images_are_mono8_in_the_camera_frame(log) -> None:
     path, ticks = log
-    image = next(d.decoded_message for d in decoded_messages(path) if d.channel.topic == "/camera/image")
+    image = next(
+        d.decoded_message for d in decoded_messages(path) if d.channel.topic == "/camera/image"
+    )
     height, width = ticks[0].image.shape
     assert (image.encoding, image.header.frame_id) == ("mono8", "camera")
     assert (image.height, image.width, image.step, image.is_bigendian) == (height, width, width, 0)
@@ -126,15 +135,24 @@ def test_tf_holds_the_world_to_camera_and_world_to_target_poses(log) -> None:
         assert {t.header.frame_id for t in tf.transforms} == {"world"}
         for child, w_T_x in (("camera", tick.w_T_c), ("target", tick.w_T_t)):
             transform = poses[child].transform
-            q = [transform.rotation.x, transform.rotation.y, transform.rotation.z, transform.rotation.w]
+            q = [
+                transform.rotation.x,
+                transform.rotation.y,
+                transform.rotation.z,
+                transform.rotation.w,
+            ]
             t = [transform.translation.x, transform.translation.y, transform.translation.z]
-            np.testing.assert_allclose(rotation_from_quaternion(np.array(q)), w_T_x[:3, :3], atol=1e-12)
+            np.testing.assert_allclose(
+                rotation_from_quaternion(np.array(q)), w_T_x[:3, :3], atol=1e-12
+            )
             np.testing.assert_array_equal(t, w_T_x[:3, 3])
 
 
 def test_joint_states_hold_all_joints_without_effort(log) -> None:
     path, ticks = log
-    joints = next(d.decoded_message for d in decoded_messages(path) if d.channel.topic == "/joint_states")
+    joints = next(
+        d.decoded_message for d in decoded_messages(path) if d.channel.topic == "/joint_states"
+    )
     assert tuple(joints.name) == ticks[0].joints.names
     np.testing.assert_array_equal(joints.position, ticks[0].joints.position_rad)
     np.testing.assert_array_equal(joints.velocity, ticks[0].joints.velocity_rad_s)

@@ -9,11 +9,14 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
+from logio_factories import METADATA, SCENARIO_YAML, build_tick
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
+from test_logio_roundtrip import assert_same_tick
 
 import avs_cli
 from avs_cli.logio.mcap_sink import McapSink
@@ -24,8 +27,6 @@ from avs_cli.logio.reader import (
     read_ticks,
     summarize,
 )
-from conftest import METADATA, SCENARIO_YAML
-from test_logio_roundtrip import assert_same_tick
 
 TICKS = 24
 SHAPE = (256, 256)  # 64 KiB images: a 1 MiB chunk holds ~15 ticks, so 24 ticks make 2 chunks
@@ -55,10 +56,6 @@ def cut_copy(path: Path, cut: int) -> Path:
 
 @pytest.fixture(scope="module")
 def full_log(tmp_path_factory):
-    import numpy as np
-
-    from conftest import build_tick
-
     rng = np.random.default_rng(3)
     ticks = [build_tick(k, rng, shape=SHAPE, noise_image=True) for k in range(TICKS)]
     path = tmp_path_factory.mktemp("trunc") / "full.mcap"
@@ -69,13 +66,15 @@ def full_log(tmp_path_factory):
 
 
 @pytest.mark.parametrize("fraction", [0.01, 0.2, 0.45, 0.6, 0.75, 0.9, 0.97, 0.999])
-def test_a_log_cut_anywhere_yields_exactly_the_ticks_of_its_complete_chunks(full_log, fraction) -> None:
+def test_a_log_cut_anywhere_yields_exactly_the_ticks_of_its_complete_chunks(
+    full_log, fraction
+) -> None:
     path, ticks = full_log
     cut = int(path.stat().st_size * fraction)
     cut_path = cut_copy(path, cut)
     read = list(read_ticks(cut_path))
     assert len(read) == complete_chunk_ticks(path, cut)
-    for written, back in zip(ticks, read):
+    for written, back in zip(ticks[: len(read)], read, strict=True):
         assert_same_tick(written, back)
     assert is_truncated(cut_path)
 
@@ -110,7 +109,9 @@ def test_a_log_cut_before_its_first_chunk_still_has_metadata_and_scenario(full_l
     assert read_scenario_yaml(cut_path) == SCENARIO_YAML
 
 
-def test_an_exception_inside_the_with_block_leaves_a_finished_readable_log(tmp_path, make_tick) -> None:
+def test_an_exception_inside_the_with_block_leaves_a_finished_readable_log(
+    tmp_path, make_tick
+) -> None:
     path = tmp_path / "failed.mcap"
     ticks = [make_tick(k) for k in range(3)]
     with pytest.raises(RuntimeError, match="servo diverged"):
@@ -130,7 +131,7 @@ _KILLED_WRITER = textwrap.dedent(
     import os, signal, sys
     import numpy as np
     sys.path.insert(0, sys.argv[2])
-    from conftest import METADATA, build_tick
+    from logio_factories import METADATA, build_tick
     from avs_cli.logio.mcap_sink import McapSink
     rng = np.random.default_rng(5)
     with McapSink(sys.argv[1], METADATA) as sink:
@@ -146,7 +147,10 @@ def test_a_sigkilled_run_loses_at_most_one_chunk_of_ticks(tmp_path) -> None:
     path = tmp_path / "killed.mcap"
     written = 40
     repo = Path(avs_cli.__file__).resolve().parents[1]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(repo), os.environ.get("PYTHONPATH", "")])}
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(repo), os.environ.get("PYTHONPATH", "")]),
+    }
     result = subprocess.run(
         [sys.executable, "-c", _KILLED_WRITER, str(path), str(Path(__file__).parent), str(written)],
         env=env,
