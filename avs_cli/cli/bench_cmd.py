@@ -12,7 +12,7 @@ from rich.table import Table
 from avs_cli.cli import app
 from avs_cli.cli.common import expected_errors, out
 from avs_cli.experiment.bench import benchmark
-from avs_cli.experiment.scenario import load_scenario
+from avs_cli.experiment.scenario import load_scenario, scenario_from_mapping
 
 
 @app.command("bench")
@@ -24,11 +24,12 @@ def bench(
     json_out: Annotated[Optional[Path], typer.Option("--json", help="Also write the figures as JSON.")] = None,
 ) -> None:
     """Benchmark the live loop: median ms per tick by stage and the speed as a multiple of real time."""
-    overrides = [*(set_ or []), f"duration_s={duration}"]
-    s = load_scenario(scenario, overrides)
-    motions_ok = [m for m in s.target.motions if m.end_s <= duration]
-    if len(motions_ok) != len(s.target.motions):
-        s = s.model_copy(update={"target": s.target.model_copy(update={"motions": motions_ok})})
+    full = load_scenario(scenario, set_ or [])
+    # keep the motions that fit in the benchmark's duration, then validate again
+    raw = full.model_dump(mode="json", by_alias=True)
+    raw["duration_s"] = duration
+    raw["target"]["motions"] = [m for m in raw["target"]["motions"] if m["end_s"] <= duration]
+    s = scenario_from_mapping(raw, str(scenario))
     result = benchmark(s)
     table = Table(title=f"avs bench {s.name} ({result['image']}, {result['ticks']} ticks), medians")
     table.add_column("stage")

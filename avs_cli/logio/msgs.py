@@ -111,7 +111,7 @@ float64[4] affine           # x_a(k) = [d_x px, d_y px, lambda 1, phi angle_unit
 float64[4] affine_desired   # x_ad, same units as affine (normally [0, 0, 1, 0])
 bool affine_valid           # false when the affine fit was degenerate (det A <= 0, collinear)
 uint32 rows_j_a             # rows of j_a_hat (4) [1]
-float64[] j_a_hat           # J_a hat(k) after eq. (4), 4 x n [rows: px, px, 1, angle_unit; per joint_unit]
+float64[] j_a_hat           # J_a hat(k) after eq. (4), 4 x n [px, px, 1, angle_unit per joint_unit]
 uint32 rows_j_x             # rows of j_x_hat (m) [1]
 float64[] j_x_hat           # J_x hat(k) after eq. (4), m x n [px per joint_unit]
 float64[] command           # u(k) from the control law, n [joint_unit per tick]
@@ -128,7 +128,7 @@ TRUTH_STEP_MSG: Final = """\
 std_msgs/Header header   # stamp: simulated time of tick k; frame_id: camera
 uint32 step              # tick index k [1]
 float64[] points_true    # projected marker centres, P x 2 [px]
-float64[] j_a_true       # finite-difference true J_a, 4 x n [rows: px, px, 1, angle_unit; per joint_unit]
+float64[] j_a_true       # finite-difference true J_a, 4 x n [px, px, 1, angle_unit per joint_unit]
 float64[] j_x_true       # finite-difference true J_x, m x n [px per joint_unit]
 float64[16] w_t_c        # w_T_c: camera pose in the world, 4 x 4 row-major [m] (exact; /tf rounds)
 float64[16] w_t_t        # w_T_t: target pose in the world, 4 x 4 row-major [m]

@@ -9,7 +9,7 @@ ALLOWED = {"avs_cli", "avs_cli.core", "avs_cli.core.records", "avs_cli.errors"}
 
 
 def test_logio_imports_nothing_of_ours_but_core_records_and_errors() -> None:
-    script = "import sys, avs_cli.logio; print(*(m for m in sys.modules if 'avs_cli' in m))"
+    script = "import sys, avs_cli.logio; print(*(m for m in sys.modules if m[:7] == 'avs_cli'))"
     listing = subprocess.run(
         [sys.executable, "-c", script],
         capture_output=True,
