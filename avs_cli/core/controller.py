@@ -87,7 +87,7 @@ def control_eq14(
     N_a = np.eye(J_a_hat.shape[1]) - J_a_pinv @ J_a_hat
     u_a = J_a_pinv @ (K_a @ e_a)
     M = J_x_hat @ N_a
-    J_x_norm = float(np.linalg.norm(J_x_hat, 2))
+    J_x_norm = float(np.linalg.norm(J_x_hat))  # Frobenius: a cheap upper bound of ‖Ĵ_x‖₂
     M_inv = pinv_damped(M, null_damping, rcond, scale=J_x_norm)
     return u_a + N_a @ (M_inv @ (K_x @ e_x - J_x_hat @ u_a))
 

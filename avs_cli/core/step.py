@@ -124,19 +124,48 @@ def _control(params: ServoParams, J_a: np.ndarray, J_x: np.ndarray, e_a, e_x, x,
     return control_eq5(J_x, x, x_d, x_d, K_x, k_r, c.rcond)
 
 
+@dataclass(frozen=True, eq=False)
+class Tracked:
+    """The tracker's output for one image: its new state, points (P, 2) [px], scores (P,)
+    [grey levels] and lost flags (P,). It depends on the images and tracker parameters only,
+    never on gains, so an offline re-run of many gain sets tracks once."""
+
+    tracker: trk.TrackerState
+    points: np.ndarray
+    scores: np.ndarray
+    lost: np.ndarray
+
+
+def track_image(tracker_state: trk.TrackerState, image: np.ndarray, params: ServoParams) -> Tracked:
+    """Step 1 of the tick: the templates located in image I(k)."""
+    new_state, points, scores, lost = trk.track(tracker_state, image, params.tracker)
+    return Tracked(tracker=new_state, points=points, scores=scores, lost=lost)
+
+
 def servo_step(
     state: ServoState,
     image: np.ndarray,
     params: ServoParams,
     applied_prev: np.ndarray | None = None,
 ) -> tuple[ServoState, ServoStep]:
-    """One tick of the pipeline on image I(k) (H, W) uint8.
+    """One tick of the pipeline on image I(k) (H, W) uint8: :func:`track_image` then
+    :func:`servo_update`.
 
     ``applied_prev`` overrides the command the estimator assumes moved the robot between
     k-1 and k (the offline re-run feeds the recorded applied command); None uses the
     pipeline's own last applied command.
     """
-    tracker_state, points, scores, lost = trk.track(state.tracker, image, params.tracker)
+    return servo_update(state, track_image(state.tracker, image, params), params, applied_prev)
+
+
+def servo_update(
+    state: ServoState,
+    tracked: Tracked,
+    params: ServoParams,
+    applied_prev: np.ndarray | None = None,
+) -> tuple[ServoState, ServoStep]:
+    """Steps 2-4 of the tick, from the tracker's output: features, eq. (4), the control law."""
+    tracker_state, points, scores, lost = tracked.tracker, tracked.points, tracked.scores, tracked.lost
     x = points.reshape(-1)
     x_d = state.points_desired.reshape(-1)
     fit = affine_features(points, state.points_desired, state.origin, params.features)
