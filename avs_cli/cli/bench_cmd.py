@@ -31,12 +31,14 @@ def bench(
     raw["target"]["motions"] = [m for m in raw["target"]["motions"] if m["end_s"] <= duration]
     s = scenario_from_mapping(raw, str(scenario))
     result = benchmark(s)
-    table = Table(title=f"avs bench {s.name} ({result['image']}, {result['ticks']} ticks), medians")
+    table = Table(title=f"avs bench {s.name} ({result['image']}, {result['ticks']} ticks)")
     table.add_column("stage")
-    table.add_column("ms / tick", justify="right")
+    table.add_column("median ms / tick", justify="right")
+    table.add_column("mean ms / tick", justify="right")
     for k, v in result["median_ms"].items():
-        table.add_row(k, f"{v:.3f}")
-    table.add_row("[bold]loop (sum of medians)[/]", f"[bold]{result['loop_ms_sum_of_medians']:.2f}[/]")
+        table.add_row(k, f"{v:.3f}", f"{result['mean_ms'][k]:.3f}")
+    table.add_row("[bold]loop (sum)[/]", f"[bold]{result['loop_ms_sum_of_medians']:.2f}[/]",
+                  f"[bold]{result['loop_ms_sum_of_means']:.2f}[/]")
     out.print(table)
     out.print(f"real-time factor: {result['real_time_factor']:.2f}x (wall, incl. start-up), "
               f"{result['real_time_factor_from_medians']:.2f}x (from medians); "

@@ -19,7 +19,7 @@ def pinv_truncated(M: np.ndarray, rcond: float, scale: float = 0.0) -> np.ndarra
     affine task leaves the points nothing to do, and its own s_max is then round-off too, so
     the cut-off is taken relative to ‖Ĵ_x‖ instead."""
     U, s, Vt = np.linalg.svd(M, full_matrices=False)
-    if s.size == 0 or s[0] == 0.0:
+    if s.size == 0 or s[0] <= np.finfo(float).tiny:  # all zero (or subnormal): nothing to invert
         return np.zeros(M.shape[::-1])
     keep = s > rcond * max(s[0], scale)
     s_inv = np.zeros_like(s)
@@ -36,7 +36,7 @@ def pinv_damped(M: np.ndarray, mu: float, rcond: float, scale: float = 0.0) -> n
     if mu == 0.0:
         return pinv_truncated(M, rcond, scale)
     U, s, Vt = np.linalg.svd(M, full_matrices=False)
-    if s.size == 0 or s[0] == 0.0:
+    if s.size == 0 or s[0] <= np.finfo(float).tiny:  # all zero (or subnormal): nothing to invert
         return np.zeros(M.shape[::-1])
     keep = s > rcond * max(s[0], scale)
     s_inv = np.where(keep, s / (s**2 + mu**2), 0.0)

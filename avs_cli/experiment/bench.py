@@ -4,7 +4,8 @@ Stages of the live loop: render (pybullet tiny renderer + grey conversion), phys
 command + substeps + target motion), servo (the whole ``servo_step``: tracker → features →
 estimator → controller), truth (finite-difference true Jacobians, log only), logging (MCAP
 serialisation + zstd). The tracker's share of the servo step is timed separately on the
-same recorded images, and features+estimator+controller is servo minus tracker.
+same recorded images (a tight loop: warmer caches than in the live loop), and
+features+estimator+controller is servo minus tracker.
 """
 
 from __future__ import annotations
@@ -39,16 +40,22 @@ def benchmark(scenario: Scenario) -> dict:
         state, *_ = trk.track(state, image, params.tracker)
         tracker_s.append(time.perf_counter() - t)
     med = timer.median_ms()
+    mean = timer.mean_ms()
     med["tracker"] = 1e3 * float(np.median(tracker_s))
+    mean["tracker"] = 1e3 * float(np.mean(tracker_s))
     med["features+estimator+controller"] = max(0.0, med["servo"] - med["tracker"])
+    mean["features+estimator+controller"] = max(0.0, mean["servo"] - mean["tracker"])
     loop_ms = sum(med[k] for k in ("render", "physics", "servo", "truth", "logging"))
+    loop_mean_ms = sum(mean[k] for k in ("render", "physics", "servo", "truth", "logging"))
     ticks = len(images)
     return {
         "scenario": scenario.name,
         "image": f"{scenario.camera.width_px}x{scenario.camera.height_px}",
         "ticks": ticks,
         "median_ms": med,
+        "mean_ms": mean,
         "loop_ms_sum_of_medians": loop_ms,
+        "loop_ms_sum_of_means": loop_mean_ms,
         "wall_s": wall,
         "real_time_factor": ticks * scenario.period_s / wall,
         "real_time_factor_from_medians": 1e3 * scenario.period_s / loop_ms,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -21,6 +22,15 @@ def _shade(ax, scenario: Scenario) -> None:
         ax.axvspan(ph.motion.start_s, ph.motion.end_s, color=PHASE_COLOURS[i % len(PHASE_COLOURS)], lw=0)
 
 
+def _tolerance(scenario: Scenario, feature: int) -> float:
+    t = scenario.tolerances
+    if feature < 2:
+        return t.d_px
+    if feature == 2:
+        return t.lambda_
+    return t.phi_deg if scenario.units.angle == "deg" else math.radians(t.phi_deg)
+
+
 def affine_figure(trace: Trace, scenario: Scenario, path: Path, title: str | None = None) -> Path:
     angle = "deg" if scenario.units.angle == "deg" else "rad"
     labels = ("$d_x$ [px]", "$d_y$ [px]", r"$\lambda$", rf"$\phi$ [{angle}]")
@@ -30,9 +40,11 @@ def affine_figure(trace: Trace, scenario: Scenario, path: Path, title: str | Non
         _shade(ax, scenario)
         ax.plot(trace.t_s, trace.affine[:, i], lw=1.2, color="C0")
         ax.axhline(desired[i], color="k", lw=0.6, ls="--")
+        tol = _tolerance(scenario, i)
+        ax.axhspan(desired[i] - tol, desired[i] + tol, color="0.85", alpha=0.5, lw=0)
         ax.set_ylabel(labels[i])
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time [s] (shaded: target motions)")
+    axes[-1].set_xlabel("time [s] (coloured: target motions; grey band: the 'back' tolerance)")
     fig.suptitle(title or f"{scenario.name}: affine image features (cf. the paper's Figs. 9-12)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -45,13 +57,58 @@ def points_figure(trace: Trace, scenario: Scenario, path: Path, title: str | Non
     _shade(ax, scenario)
     for j in range(trace.point_error_px.shape[1]):
         ax.plot(trace.t_s, trace.point_error_px[:, j], lw=1.0, label=f"point {j + 1}")
-    ax.axhline(scenario.tolerances.points_px, color="k", lw=0.6, ls="--", label="tolerance")
+    ax.axhline(scenario.tolerances.points_px, color="k", lw=0.6, ls="--", label='"back" tolerance')
     ax.set_xlabel("time [s] (shaded: target motions)")
     ax.set_ylabel(r"$\|x_i - x_{id}\|$ [px]")
     ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylim(bottom=0.0)
     ax.grid(alpha=0.3)
     ax.legend(ncol=5, fontsize=8, loc="upper right")
     fig.suptitle(title or f"{scenario.name}: image-point error")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def command_diff_figure(t_s, recorded, counterfactual, joints, scenario: Scenario, path: Path,
+                        title: str | None = None) -> Path:
+    """Per joint: recorded vs counterfactual commands (K, n) over time (avs reprocess)."""
+    n = recorded.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(9, 1.5 * n + 1.2), sharex=True, squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        _shade(ax, scenario)
+        ax.plot(t_s, recorded[:, j], lw=1.2, color="k", label="recorded (sent)")
+        ax.plot(t_s, counterfactual[:, j], lw=1.0, color="C3", ls="--", label="counterfactual")
+        ax.set_ylabel(f"{joints[j] if j < len(joints) else j} [{scenario.units.joint}]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="upper right", ncol=2)
+    axes[-1, 0].set_xlabel("time [s] (shaded: target motions)")
+    fig.suptitle(title or f"{scenario.name}: commands per tick, recorded vs counterfactual")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def overlay_figure(traces: dict[str, Trace], scenario: Scenario, path: Path, title: str | None = None) -> Path:
+    """d_x, d_y, λ, φ of several runs (label → trace) on shared axes (avs compare)."""
+    angle = "deg" if scenario.units.angle == "deg" else "rad"
+    labels = ("$d_x$ [px]", "$d_y$ [px]", r"$\lambda$", rf"$\phi$ [{angle}]")
+    desired = (0.0, 0.0, 1.0, 0.0)
+    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True)
+    for i, ax in enumerate(axes):
+        _shade(ax, scenario)
+        for c, (label, trace) in enumerate(traces.items()):
+            if len(trace.t_s):
+                ax.plot(trace.t_s, trace.affine[:, i], lw=1.0, color=f"C{c % 10}", label=label)
+        ax.axhline(desired[i], color="k", lw=0.6, ls="--")
+        ax.set_ylabel(labels[i])
+        ax.grid(alpha=0.3)
+    if traces:
+        axes[0].legend(fontsize=7, loc="upper right", ncol=2)
+    axes[-1].set_xlabel("time [s] (shaded: target motions)")
+    fig.suptitle(title or f"{scenario.name}: affine features, all gain sets")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -44,6 +44,10 @@ class StageTimer:
     def median_ms(self) -> dict[str, float]:
         return {k: 1e3 * float(np.median(v)) for k, v in self.seconds.items() if v}
 
+    def mean_ms(self) -> dict[str, float]:
+        """Means matter where the cost comes in bursts (a log chunk compressed every few ticks)."""
+        return {k: 1e3 * float(np.mean(v)) for k, v in self.seconds.items() if v}
+
 
 @dataclass(frozen=True)
 class RunResult:

@@ -167,7 +167,11 @@ class ToleranceModel(_Model):
 
 
 class LogModel(_Model):
-    format: Literal["mcap"] = "mcap"
+    """``format``: plain MCAP, a ROS 2 bag directory or a ROS 1 .bag; ``storage``: the ROS 2
+    bag's storage plugin (ignored by the other formats)."""
+
+    format: Literal["mcap", "rosbag2", "rosbag1"] = "mcap"
+    storage: Literal["mcap", "sqlite3"] = "mcap"
     start_epoch_ns: int = Field(1_700_000_000_000_000_000, ge=0)
 
 

@@ -71,3 +71,15 @@ def test_the_installed_console_script_reports_errors_without_a_traceback():
     )
     assert done.returncode == 2
     assert done.stderr.strip().count("\n") == 0 and "Traceback" not in done.stderr
+
+
+def test_bench_reports_every_stage_on_a_short_low_resolution_run(tmp_path, short_overrides):
+    args = ["bench", PAPER, "--duration", "1.0", "--json", str(tmp_path / "b.json")]
+    for o in short_overrides:
+        if not o.startswith(("duration_s", "target.motions")):
+            args += ["--set", o]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    figures = json.loads((tmp_path / "b.json").read_text())
+    assert set(figures["median_ms"]) >= {"render", "physics", "servo", "truth", "logging", "tracker"}
+    assert figures["ticks"] == round(1.0 / 0.033)

@@ -1,0 +1,527 @@
+"""The offline driver: a recorded log's images through the servo step again, open loop.
+
+``avs reprocess LOG --set ...`` answers "what would these parameters have *commanded* at each
+recorded view?". The camera did not move differently, so the estimator (eq. (4)) is fed the
+*recorded* applied command u_applied(k-1) (what really moved the robot), and the commands
+the changed controller computes are counterfactual: never sent, and the views that follow
+them are the recorded ones, not the ones they would have produced.
+
+What each result depends on (written into ``diff.json`` as ``depends_on``):
+
+- images only (given the tracker and feature parameters): ``points``, ``points_desired``,
+  ``tracker_scores``, ``tracker_lost``, ``affine``, ``affine_valid``;
+- images + the recorded applied commands (+ estimator parameters): ``J_a_hat``, ``J_x_hat``,
+  ``estimator_skipped`` — the estimate along the recorded path, not a counterfactual one;
+- counterfactual: ``command``, ``command_applied``.
+
+Outputs in the output folder: ``reprocess.mcap`` (an avs log like the recorded one, the
+recorded image, joints and truth per tick, its ``/avs/step`` the re-run's step; its metadata
+says ``reprocess_of`` and ``reprocess_mode``), ``scenario.yaml`` (the re-run's resolved
+scenario), ``diff.json`` and ``diff.png`` (recorded vs counterfactual applied commands).
+
+Only servo parameters can change offline (``OFFLINE_SECTIONS``): the camera, arm, target,
+timing and units are fixed by the recording.
+
+``reprocess`` calls :func:`~avs_cli.core.step.servo_step` itself, so an unchanged scenario
+reproduces every recorded ``/avs/step`` field bit for bit (tested for eq5, eq13, eq14).
+``reprocess_many`` decodes the log once and tracks once per distinct tracker configuration,
+then runs features → estimator → controller per parameter set through
+:func:`step_from_tracked`, which is tested to equal ``servo_step`` bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from contextlib import nullcontext
+import json
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from avs_cli import __version__
+from avs_cli.core import tracker as trk
+from avs_cli.core.estimator import update
+from avs_cli.core.features import AFFINE_DESIRED, affine_features
+from avs_cli.core.records import ServoStep
+from avs_cli.core.controller import limit_command
+from avs_cli.core.step import ServoParams, ServoState, _control, initial_state, servo_step
+from avs_cli.errors import AvsError, LogError, ScenarioError
+from avs_cli.experiment import build
+from avs_cli.experiment.metrics import phases
+from avs_cli.experiment.plots import command_diff_figure
+from avs_cli.experiment.scenario import Scenario, apply_override, resolved_yaml, scenario_from_mapping
+from avs_cli.logio import reader
+from avs_cli.logio.mcap_sink import McapSink
+from avs_cli.logio.records import Tick
+
+#: Top-level scenario sections an offline re-run may change; the rest is fixed by the recording.
+OFFLINE_SECTIONS = ("controller", "estimator", "tracker", "features", "tolerances")
+#: Metadata keys of a reprocess log.
+REPROCESS_OF_KEY = "reprocess_of"
+REPROCESS_MODE_KEY = "reprocess_mode"
+REPROCESS_OVERRIDES_KEY = "reprocess_overrides"
+OPEN_LOOP = (
+    "open loop: recorded images, estimator fed the recorded applied commands; "
+    "command and command_applied are counterfactual (never sent to the robot)"
+)
+DEPENDS_ON = {
+    "images only (tracker + feature parameters)": [
+        "points", "points_desired", "tracker_scores", "tracker_lost", "affine", "affine_valid",
+    ],
+    "images + recorded applied commands (estimator parameters)": [
+        "J_a_hat", "J_x_hat", "estimator_skipped",
+    ],
+    "counterfactual (never sent to the robot)": ["command", "command_applied"],
+}
+STEP_FIELDS = tuple(f.name for f in dataclasses.fields(ServoStep))
+#: an open-loop command this large (joint units per tick) marks the parameter set as diverged
+DIVERGED_COMMAND = 1e6
+
+
+# ---- the split step: tracking once, the rest per parameter set ----------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class TrackedFrame:
+    """The tracker's output on one image (step 1 of ``servo_step``)."""
+
+    tracker: trk.TrackerState
+    points: np.ndarray
+    scores: np.ndarray
+    lost: np.ndarray
+
+
+def track_frame(tracker_state: trk.TrackerState, image: np.ndarray, params: ServoParams) -> TrackedFrame:
+    """Step 1 of :func:`servo_step`: the templates located in image I(k)."""
+    state, points, scores, lost = trk.track(tracker_state, image, params.tracker)
+    return TrackedFrame(state, points, scores, lost)
+
+
+def step_from_tracked(
+    state: ServoState,
+    frame: TrackedFrame,
+    params: ServoParams,
+    applied_prev: np.ndarray | None = None,
+) -> tuple[ServoState, ServoStep]:
+    """Steps 2-4 of :func:`servo_step` (features, eq. (4), control law, rate limit) on a
+    tracked frame. Line for line the same calls in the same order as ``servo_step``, so
+    ``step_from_tracked(s, track_frame(s.tracker, I, p), p, u)`` equals ``servo_step(s, I, p, u)``
+    bit for bit (tests/experiment/test_reprocess.py proves it). Kept here until core offers
+    the split itself."""
+    points, scores, lost = frame.points, frame.scores, frame.lost
+    x = points.reshape(-1)
+    x_d = state.points_desired.reshape(-1)
+    fit = affine_features(points, state.points_desired, state.origin, params.features)
+    x_a = fit.x_a if (fit.valid or state.x_a_prev is None) else state.x_a_prev
+
+    est_a, est_x = state.est_a, state.est_x
+    skipped = False
+    if state.x_prev is not None:
+        u_prev = state.u_applied_prev if applied_prev is None else np.asarray(applied_prev, float)
+        skipped = bool(np.any(lost)) or not fit.valid
+        if not skipped:
+            est_a = update(est_a, x_a - state.x_a_prev, u_prev, params.estimator_a)
+            est_x = update(est_x, x - state.x_prev, u_prev, params.estimator_x)
+
+    e_a = AFFINE_DESIRED - x_a
+    e_x = x_d - x
+    u = _control(params, est_a.J_hat, est_x.J_hat, e_a, e_x, x, x_d)
+    u_applied, _ = limit_command(u, params.controller.rate_limit, params.controller.limit_mode)
+    record = ServoStep(
+        step=state.step,
+        points=points,
+        points_desired=state.points_desired,
+        affine=x_a,
+        affine_desired=AFFINE_DESIRED.copy(),
+        affine_valid=bool(fit.valid),
+        J_a_hat=est_a.J_hat,
+        J_x_hat=est_x.J_hat,
+        command=u,
+        command_applied=u_applied,
+        tracker_scores=scores,
+        tracker_lost=lost,
+        estimator_skipped=skipped,
+    )
+    new_state = replace(
+        state,
+        step=state.step + 1,
+        tracker=frame.tracker,
+        est_a=est_a,
+        est_x=est_x,
+        x_prev=x,
+        x_a_prev=x_a,
+        u_applied_prev=u_applied,
+    )
+    return new_state, record
+
+
+# ---- the recorded run and the re-run's scenario -------------------------------------------
+
+
+def check_offline_override(assignment: str) -> None:
+    """Refuse an override the recording fixes (camera, arm, target, timing, units, seed)."""
+    section = assignment.strip().split("=", 1)[0].split(".", 1)[0].split("[", 1)[0]
+    if section not in OFFLINE_SECTIONS:
+        raise ScenarioError(
+            f"--set {assignment!r}: {section} is fixed by the recording; offline only "
+            f"{', '.join(OFFLINE_SECTIONS)} can change (use avs compare for a closed-loop re-run)"
+        )
+
+
+def recorded_scenario(log: Path) -> tuple[str, Scenario]:
+    """The log's embedded, resolved scenario (its YAML text and the validated scenario)."""
+    text = reader.read_scenario_yaml(log)
+    return text, scenario_with_overrides(text, (), f"{log} (embedded scenario)")
+
+
+def scenario_with_overrides(yaml_text: str, overrides: Iterable[str], source: str) -> Scenario:
+    """The embedded scenario with ``--set`` overrides, through the same validation as ``avs run``."""
+    try:
+        raw = yaml.safe_load(yaml_text)
+    except yaml.YAMLError:
+        raise ScenarioError(f"{source}: not valid YAML") from None
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{source}: a scenario is a YAML mapping, got {type(raw).__name__}")
+    overrides = list(overrides)
+    for assignment in overrides:
+        check_offline_override(assignment)
+        apply_override(raw, assignment)
+    return scenario_from_mapping(raw, source + (" with --set" if overrides else ""))
+
+
+def _check_not_a_reprocess_log(log: Path) -> None:
+    try:
+        metadata = reader.read_metadata(log)
+    except LogError:
+        return  # not every log has our metadata record; read_ticks judges the rest
+    if REPROCESS_OF_KEY in metadata:
+        raise LogError(
+            f"{log} is itself an open-loop re-run of {metadata[REPROCESS_OF_KEY]}: its applied "
+            "commands were never sent; reprocess the recorded log instead"
+        )
+
+
+def _is_truncated(log: Path) -> bool:
+    try:
+        return reader.is_truncated(log)
+    except (AvsError, AttributeError):  # a format without the notion: trust read_ticks
+        return False
+
+
+# ---- differences ------------------------------------------------------------------------
+
+
+def _bits(value: object) -> bytes:
+    arr = np.ascontiguousarray(value)
+    return arr.dtype.str.encode() + repr(arr.shape).encode() + arr.tobytes()
+
+
+def _field_equal(recorded: object, new: object) -> bool:
+    if isinstance(recorded, np.ndarray) or isinstance(new, np.ndarray):
+        rec = np.asarray(recorded)
+        return _bits(rec) == _bits(np.asarray(new, dtype=rec.dtype)) and np.asarray(new).shape == rec.shape
+    return recorded == new
+
+
+def _max_abs(recorded: object, new: object) -> float | None:
+    rec, cur = np.asarray(recorded, float), np.asarray(new, float)
+    if rec.shape != cur.shape:
+        return None
+    delta = np.abs(rec - cur)
+    delta = delta[np.isfinite(delta)]
+    return float(delta.max()) if delta.size else 0.0
+
+
+def step_differences(recorded: Sequence[ServoStep], new: Sequence[ServoStep]) -> dict[str, dict]:
+    """Per ServoStep field: ticks where it is not bit-identical, first such tick, largest |Δ|."""
+    out: dict[str, dict] = {}
+    for name in STEP_FIELDS:
+        differing, largest, first = 0, 0.0, None
+        comparable = True
+        for rec, cur in zip(recorded, new):
+            a, b = getattr(rec, name), getattr(cur, name)
+            if _field_equal(a, b):
+                continue
+            differing += 1
+            first = rec.step if first is None else first
+            if isinstance(a, (bool, int, np.bool_)) and not isinstance(a, np.ndarray):
+                continue
+            m = _max_abs(a, b)
+            if m is None:
+                comparable = False
+            else:
+                largest = max(largest, m)
+        out[name] = {
+            "ticks_differing": differing,
+            "first_differing_step": first,
+            "max_abs_difference": largest if comparable else None,
+        }
+    return out
+
+
+def command_differences(
+    recorded: np.ndarray, new: np.ndarray, t_s: np.ndarray, scenario: Scenario, joints: Sequence[str]
+) -> dict:
+    """RMS and peak of (counterfactual - recorded) per joint, over the run and per phase."""
+
+    def block(sel: np.ndarray) -> dict:
+        d = new[sel] - recorded[sel]
+        return {
+            "rms": {j: float(v) for j, v in zip(joints, np.sqrt(np.mean(d**2, axis=0)))},
+            "peak": {j: float(v) for j, v in zip(joints, np.max(np.abs(d), axis=0))},
+        }
+
+    result = {"whole_run": block(np.ones(t_s.shape, bool)), "phases": []}
+    for ph in phases(scenario):
+        sel = (t_s >= ph.start_s) & (t_s < ph.end_s)
+        if np.any(sel):
+            result["phases"].append({"name": ph.name, "start_s": ph.start_s, "end_s": ph.end_s, **block(sel)})
+    return result
+
+
+# ---- one re-run -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ReprocessResult:
+    out_dir: Path
+    log_path: Path | None
+    diff: dict
+    recorded: tuple[ServoStep, ...] = field(repr=False)
+    steps: tuple[ServoStep, ...] = field(repr=False)
+    t_s: np.ndarray = field(repr=False)
+
+    @property
+    def identical(self) -> bool:
+        return bool(self.diff["identical"])
+
+
+def default_out_dir(log: Path, overrides: Sequence[str]) -> Path:
+    """``<log folder>/reprocess-<8 hex of the overrides>`` (``reprocess-unchanged`` without)."""
+    if not overrides:
+        return log.parent / "reprocess-unchanged"
+    digest = hashlib.sha1("\n".join(overrides).encode()).hexdigest()[:8]
+    return log.parent / f"reprocess-{digest}"
+
+
+def _stop_note(truncated: bool, read: int, expected: int, period_s: float, stopped: str | None) -> str | None:
+    if stopped:
+        return stopped
+    if truncated:
+        return (f"the log is truncated: re-ran the {read} readable ticks of {expected} "
+                f"(stopped at t = {max(read - 1, 0) * period_s:.3f} s, its last whole chunk)")
+    return None
+
+
+def reprocess(
+    log: Path,
+    overrides: Sequence[str] = (),
+    out_dir: Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    write_log: bool = True,
+    figure: bool = True,
+) -> ReprocessResult:
+    """Re-run the recorded images of ``log`` through ``servo_step`` with ``overrides``.
+
+    Writes reprocess.mcap (unless ``write_log`` is False), scenario.yaml, diff.json, diff.png.
+    """
+    log = Path(log)
+    _check_not_a_reprocess_log(log)
+    recorded_yaml, rec_scenario = recorded_scenario(log)
+    scenario = scenario_with_overrides(recorded_yaml, overrides, f"{log} (embedded scenario)")
+    params = build.servo_params(scenario)
+    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(log, overrides)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    yaml_text = resolved_yaml(scenario)
+    (out_dir / "scenario.yaml").write_text(yaml_text)
+    log_path = out_dir / "reprocess.mcap" if write_log else None
+    metadata = {
+        "scenario_yaml": yaml_text,
+        "avs_version": __version__,
+        "scenario_name": scenario.name,
+        REPROCESS_OF_KEY: log.name,
+        REPROCESS_MODE_KEY: OPEN_LOOP,
+        REPROCESS_OVERRIDES_KEY: json.dumps(list(overrides)),
+    }
+    recorded: list[ServoStep] = []
+    steps: list[ServoStep] = []
+    stamps: list[int] = []
+    joints: tuple[str, ...] = ()
+    stopped: str | None = None
+    n_expected = rec_scenario.n_ticks
+    sink = McapSink(log_path, metadata) if log_path is not None else None
+    with sink if sink is not None else nullcontext():
+        state: ServoState | None = None
+        applied_prev: np.ndarray | None = None
+        for k, tick in enumerate(reader.read_ticks(log)):
+            if tick.servo.step != k:
+                raise LogError(f"{log}: tick {k} holds servo step {tick.servo.step}; the log has a gap")
+            if state is None:
+                joints = tick.controlled_joints
+                _check_dimensions(log, tick, params)
+                state = initial_state(np.asarray(tick.image), params)
+            try:
+                state, step = servo_step(state, tick.image, params, applied_prev)
+            except (np.linalg.LinAlgError, FloatingPointError, ValueError) as error:
+                stopped = f"the re-run stopped at step {k}: {error.__class__.__name__}: {error}"
+                break
+            recorded.append(tick.servo)
+            steps.append(step)
+            stamps.append(tick.stamp_ns)
+            applied_prev = tick.servo.command_applied
+            if sink is not None:
+                sink.write(replace(tick, servo=step))
+            if progress is not None:
+                progress(k + 1, n_expected)
+    if not steps:
+        raise LogError(f"{log} holds no whole tick to re-run")
+    t_s = (np.asarray(stamps) - stamps[0]) * 1e-9
+    note = _stop_note(_is_truncated(log), len(steps), n_expected, rec_scenario.period_s, stopped)
+    diff = build_diff(log, overrides, rec_scenario, recorded, steps, t_s, joints, note)
+    (out_dir / "diff.json").write_text(json.dumps(diff, indent=2) + "\n")
+    if figure:
+        command_diff_figure(
+            t_s,
+            np.asarray([s.command_applied for s in recorded]),
+            np.asarray([s.command_applied for s in steps]),
+            joints,
+            rec_scenario,
+            out_dir / "diff.png",
+            title=f"{rec_scenario.name}: applied commands, recorded vs counterfactual (open loop)",
+        )
+    return ReprocessResult(out_dir, log_path, diff, tuple(recorded), tuple(steps), t_s)
+
+
+def _check_dimensions(log: Path, tick: Tick, params: ServoParams) -> None:
+    n_recorded = int(np.size(tick.servo.command_applied))
+    if n_recorded != params.n_joints:
+        raise ScenarioError(
+            f"{log}: the recorded commands have {n_recorded} joints but controller.J_a0 has "
+            f"{params.n_joints} columns"
+        )
+    image = np.asarray(tick.image)
+    if image.ndim != 2 or image.dtype != np.uint8:
+        raise LogError(f"{log}: the recorded image is {image.ndim}-D {image.dtype}, expected 2-D uint8")
+
+
+def build_diff(
+    log: Path,
+    overrides: Sequence[str],
+    scenario: Scenario,
+    recorded: Sequence[ServoStep],
+    steps: Sequence[ServoStep],
+    t_s: np.ndarray,
+    joints: Sequence[str],
+    stopped: str | None,
+) -> dict:
+    fields = step_differences(recorded, steps)
+    return {
+        "log": log.name,
+        "mode": OPEN_LOOP,
+        "overrides": list(overrides),
+        "ticks": len(steps),
+        "ticks_expected": scenario.n_ticks,
+        "stopped": stopped,
+        "identical": all(f["ticks_differing"] == 0 for f in fields.values()),
+        "depends_on": DEPENDS_ON,
+        "joint_unit": scenario.units.joint,
+        "joints": list(joints),
+        "fields": fields,
+        "command": command_differences(
+            np.asarray([s.command for s in recorded]), np.asarray([s.command for s in steps]),
+            t_s, scenario, joints,
+        ),
+        "command_applied": command_differences(
+            np.asarray([s.command_applied for s in recorded]),
+            np.asarray([s.command_applied for s in steps]),
+            t_s, scenario, joints,
+        ),
+        "rules": (
+            "fields: per ServoStep field, ticks where the re-run is not bit-identical to the "
+            "recording and the largest absolute difference; command / command_applied: "
+            "counterfactual minus recorded, RMS and peak per joint over the run and per phase "
+            "(phases as in summary.json) [joint_unit per tick]"
+        ),
+    }
+
+
+# ---- many parameter sets over one log ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OfflineRun:
+    """One parameter set's open-loop re-run (``reprocess_many``); ``error`` set when it failed."""
+
+    overrides: tuple[str, ...]
+    scenario: Scenario | None
+    steps: tuple[ServoStep, ...] = field(repr=False)
+    error: str | None = None
+
+
+def reprocess_many(
+    log: Path,
+    override_sets: Sequence[Sequence[str]],
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[tuple[ServoStep, ...], np.ndarray, tuple[str, ...], list[OfflineRun]]:
+    """Re-run one log under several parameter sets, decoding the log once and tracking once
+    per distinct tracker configuration (tracking does not depend on gains).
+
+    Returns (recorded steps, t_s, controlled joints, one OfflineRun per set, in order). A set
+    whose scenario is invalid raises (bad input); a set that fails numerically mid-run is kept
+    with ``error`` and the steps it made.
+    """
+    log = Path(log)
+    _check_not_a_reprocess_log(log)
+    recorded_yaml, rec_scenario = recorded_scenario(log)
+    scenarios = [
+        scenario_with_overrides(recorded_yaml, o, f"{log} (embedded scenario)") for o in override_sets
+    ]
+    params = [build.servo_params(s) for s in scenarios]
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(scenarios):
+        groups.setdefault(json.dumps(s.tracker.model_dump(mode="json"), sort_keys=True), []).append(i)
+    states: list[ServoState | None] = [None] * len(scenarios)
+    group_trackers: dict[str, trk.TrackerState] = {}
+    steps: list[list[ServoStep]] = [[] for _ in scenarios]
+    errors: list[str | None] = [None] * len(scenarios)
+    recorded: list[ServoStep] = []
+    stamps: list[int] = []
+    joints: tuple[str, ...] = ()
+    applied_prev: np.ndarray | None = None
+    for k, tick in enumerate(reader.read_ticks(log)):
+        if k == 0:
+            joints = tick.controlled_joints
+            for i, p in enumerate(params):
+                _check_dimensions(log, tick, p)
+                states[i] = initial_state(np.asarray(tick.image), p)
+            for key, members in groups.items():
+                group_trackers[key] = states[members[0]].tracker
+        for key, members in groups.items():
+            frame = track_frame(group_trackers[key], tick.image, params[members[0]])
+            group_trackers[key] = frame.tracker
+            for i in members:
+                if errors[i] is not None:
+                    continue
+                try:
+                    states[i], step = step_from_tracked(states[i], frame, params[i], applied_prev)
+                except (np.linalg.LinAlgError, FloatingPointError, ValueError) as error:
+                    errors[i] = f"stopped at step {k}: {error.__class__.__name__}: {error}"
+                    continue
+                steps[i].append(step)
+        recorded.append(tick.servo)
+        stamps.append(tick.stamp_ns)
+        applied_prev = tick.servo.command_applied
+        if progress is not None:
+            progress(k + 1, rec_scenario.n_ticks)
+    if not recorded:
+        raise LogError(f"{log} holds no whole tick to re-run")
+    t_s = (np.asarray(stamps) - stamps[0]) * 1e-9
+    runs = [
+        OfflineRun(tuple(o), s, tuple(st), e)
+        for o, s, st, e in zip(override_sets, scenarios, steps, errors)
+    ]
+    return tuple(recorded), t_s, joints, runs
