@@ -29,3 +29,31 @@ def short_overrides():
 @pytest.fixture(scope="session")
 def short_scenario():
     return load_scenario(PAPER, SHORT)
+
+
+#: 2 s at 160x160 (60 ticks): one 0.05 m move right (0.5-1.8 s). For re-run and compare tests.
+TINY = [o for o in SHORT if not o.startswith(("duration_s", "target.motions"))] + [
+    "duration_s=2.0",
+    "target.motions=[{kind: translate, axis: right, amount: 0.05, start_s: 0.5, end_s: 1.8}]",
+]
+
+
+@pytest.fixture(scope="session")
+def tiny_overrides():
+    return list(TINY)
+
+
+@pytest.fixture(scope="session")
+def tiny_logs(tmp_path_factory):
+    """law → log.mcap of a tiny closed-loop run with that control law (made once per session)."""
+    from avs_cli.experiment.run import run_scenario
+
+    made = {}
+
+    def make(law: str = "eq14") -> Path:
+        if law not in made:
+            scenario = load_scenario(PAPER, TINY + [f"controller.law={law}"])
+            made[law] = run_scenario(scenario, tmp_path_factory.mktemp(f"tiny-{law}"), figures=False).log_path
+        return made[law]
+
+    return make

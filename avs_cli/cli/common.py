@@ -34,7 +34,7 @@ def expected_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 @contextmanager
-def progress_bar(label: str, total: int, enabled: bool = True) -> Iterator[Callable[[int, int], None]]:
+def progress_bar(label: str, total: int, enabled: bool = True, unit: str = "ticks") -> Iterator[Callable[[int, int], None]]:
     if not enabled or not sys.stderr.isatty():
         yield lambda done, total_: None
         return
@@ -42,7 +42,7 @@ def progress_bar(label: str, total: int, enabled: bool = True) -> Iterator[Calla
         TextColumn("[bold]{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
-        TextColumn("ticks"),
+        TextColumn(unit),
         TimeRemainingColumn(),
         console=console,
         transient=True,

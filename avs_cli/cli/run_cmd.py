@@ -28,11 +28,26 @@ def run(
     ] = None,
     no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip affine.png and points.png.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
+    log_format: Annotated[
+        Optional[str],
+        typer.Option("--log-format", metavar="mcap|rosbag2|rosbag1",
+                     help="Log format (scenario field log.format) [default: the scenario's, mcap]."),
+    ] = None,
+    storage: Annotated[
+        Optional[str],
+        typer.Option("--storage", metavar="mcap|sqlite3",
+                     help="ROS 2 bag storage (scenario field log.storage) [default: mcap]."),
+    ] = None,
 ) -> None:
     """Run a scenario closed loop: pybullet eye-in-hand simulation through the whole tracker ->
-    features -> estimator -> controller pipeline. Writes log.mcap, summary.json, scenario.yaml
+    features -> estimator -> controller pipeline. Writes the log (log.mcap, log_rosbag2/ or
+    log.bag), summary.json, scenario.yaml
     (fully resolved), affine.png and points.png."""
-    s = load_scenario(scenario, set_ or [])
+    # The format is part of the scenario (and so embedded in the log): pass it as overrides.
+    overrides = list(set_ or [])
+    overrides += [f"log.format={log_format}"] if log_format is not None else []
+    overrides += [f"log.storage={storage}"] if storage is not None else []
+    s = load_scenario(scenario, overrides)
     if out_dir is None:
         run_id = dt.datetime.now().strftime("%Y%m%d-%H%M%S") + f"-seed{s.seed}"
         out_dir = Path("results") / s.name / run_id

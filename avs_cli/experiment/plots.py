@@ -8,11 +8,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from avs_cli.experiment.metrics import phases  # noqa: E402
-from avs_cli.experiment.scenario import Scenario  # noqa: E402
-from avs_cli.experiment.trace import Trace  # noqa: E402
+from avs_cli.experiment.metrics import phases
+from avs_cli.experiment.scenario import Scenario
+from avs_cli.experiment.trace import Trace
 
 PHASE_COLOURS = ("#dde8f6", "#f6e6d8", "#e2f2dc", "#efdff2", "#f2f0d6", "#dff2f1")
 
@@ -109,6 +109,27 @@ def overlay_figure(traces: dict[str, Trace], scenario: Scenario, path: Path, tit
         axes[0].legend(fontsize=7, loc="upper right", ncol=2)
     axes[-1].set_xlabel("time [s] (shaded: target motions)")
     fig.suptitle(title or f"{scenario.name}: affine features, all gain sets")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def command_overlay_figure(t_s, recorded, counterfactual: dict, joints, scenario: Scenario, path: Path,
+                           title: str | None = None) -> Path:
+    """Per joint: the recorded applied command and each gain set's counterfactual one (open loop)."""
+    n = recorded.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(9, 1.5 * n + 1.2), sharex=True, squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        _shade(ax, scenario)
+        ax.plot(t_s, recorded[:, j], lw=1.4, color="k", label="recorded (sent)")
+        for c, (label, cmd) in enumerate(counterfactual.items()):
+            ax.plot(t_s[: len(cmd)], cmd[:, j], lw=0.9, color=f"C{c % 10}", label=label)
+        ax.set_ylabel(f"{joints[j] if j < len(joints) else j} [{scenario.units.joint}]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="upper right", ncol=3)
+    axes[-1, 0].set_xlabel("time [s] (shaded: target motions)")
+    fig.suptitle(title or f"{scenario.name}: applied commands per gain set (open loop)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -24,18 +24,19 @@ timing and units are fixed by the recording.
 
 ``reprocess`` calls :func:`~avs_cli.core.step.servo_step` itself, so an unchanged scenario
 reproduces every recorded ``/avs/step`` field bit for bit (tested for eq5, eq13, eq14).
-``reprocess_many`` decodes the log once and tracks once per distinct tracker configuration,
-then runs features → estimator → controller per parameter set through
-:func:`step_from_tracked`, which is tested to equal ``servo_step`` bit for bit.
+``reprocess_many`` decodes the log once and tracks once per distinct tracker configuration
+(:func:`~avs_cli.core.step.track_image`), then runs features → estimator → controller per
+parameter set (:func:`~avs_cli.core.step.servo_update`): the two halves ``servo_step`` is made
+of, so each set's steps equal a single ``reprocess`` bit for bit (tested).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-from contextlib import nullcontext
 import json
 from collections.abc import Callable, Iterable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -44,16 +45,25 @@ import yaml
 
 from avs_cli import __version__
 from avs_cli.core import tracker as trk
-from avs_cli.core.estimator import update
-from avs_cli.core.features import AFFINE_DESIRED, affine_features
 from avs_cli.core.records import ServoStep
-from avs_cli.core.controller import limit_command
-from avs_cli.core.step import ServoParams, ServoState, _control, initial_state, servo_step
+from avs_cli.core.step import (
+    ServoParams,
+    ServoState,
+    initial_state,
+    servo_step,
+    servo_update,
+    track_image,
+)
 from avs_cli.errors import AvsError, LogError, ScenarioError
 from avs_cli.experiment import build
 from avs_cli.experiment.metrics import phases
 from avs_cli.experiment.plots import command_diff_figure
-from avs_cli.experiment.scenario import Scenario, apply_override, resolved_yaml, scenario_from_mapping
+from avs_cli.experiment.scenario import (
+    Scenario,
+    apply_override,
+    resolved_yaml,
+    scenario_from_mapping,
+)
 from avs_cli.logio import reader
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.records import Tick
@@ -80,83 +90,6 @@ DEPENDS_ON = {
 STEP_FIELDS = tuple(f.name for f in dataclasses.fields(ServoStep))
 #: an open-loop command this large (joint units per tick) marks the parameter set as diverged
 DIVERGED_COMMAND = 1e6
-
-
-# ---- the split step: tracking once, the rest per parameter set ----------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class TrackedFrame:
-    """The tracker's output on one image (step 1 of ``servo_step``)."""
-
-    tracker: trk.TrackerState
-    points: np.ndarray
-    scores: np.ndarray
-    lost: np.ndarray
-
-
-def track_frame(tracker_state: trk.TrackerState, image: np.ndarray, params: ServoParams) -> TrackedFrame:
-    """Step 1 of :func:`servo_step`: the templates located in image I(k)."""
-    state, points, scores, lost = trk.track(tracker_state, image, params.tracker)
-    return TrackedFrame(state, points, scores, lost)
-
-
-def step_from_tracked(
-    state: ServoState,
-    frame: TrackedFrame,
-    params: ServoParams,
-    applied_prev: np.ndarray | None = None,
-) -> tuple[ServoState, ServoStep]:
-    """Steps 2-4 of :func:`servo_step` (features, eq. (4), control law, rate limit) on a
-    tracked frame. Line for line the same calls in the same order as ``servo_step``, so
-    ``step_from_tracked(s, track_frame(s.tracker, I, p), p, u)`` equals ``servo_step(s, I, p, u)``
-    bit for bit (tests/experiment/test_reprocess.py proves it). Kept here until core offers
-    the split itself."""
-    points, scores, lost = frame.points, frame.scores, frame.lost
-    x = points.reshape(-1)
-    x_d = state.points_desired.reshape(-1)
-    fit = affine_features(points, state.points_desired, state.origin, params.features)
-    x_a = fit.x_a if (fit.valid or state.x_a_prev is None) else state.x_a_prev
-
-    est_a, est_x = state.est_a, state.est_x
-    skipped = False
-    if state.x_prev is not None:
-        u_prev = state.u_applied_prev if applied_prev is None else np.asarray(applied_prev, float)
-        skipped = bool(np.any(lost)) or not fit.valid
-        if not skipped:
-            est_a = update(est_a, x_a - state.x_a_prev, u_prev, params.estimator_a)
-            est_x = update(est_x, x - state.x_prev, u_prev, params.estimator_x)
-
-    e_a = AFFINE_DESIRED - x_a
-    e_x = x_d - x
-    u = _control(params, est_a.J_hat, est_x.J_hat, e_a, e_x, x, x_d)
-    u_applied, _ = limit_command(u, params.controller.rate_limit, params.controller.limit_mode)
-    record = ServoStep(
-        step=state.step,
-        points=points,
-        points_desired=state.points_desired,
-        affine=x_a,
-        affine_desired=AFFINE_DESIRED.copy(),
-        affine_valid=bool(fit.valid),
-        J_a_hat=est_a.J_hat,
-        J_x_hat=est_x.J_hat,
-        command=u,
-        command_applied=u_applied,
-        tracker_scores=scores,
-        tracker_lost=lost,
-        estimator_skipped=skipped,
-    )
-    new_state = replace(
-        state,
-        step=state.step + 1,
-        tracker=frame.tracker,
-        est_a=est_a,
-        est_x=est_x,
-        x_prev=x,
-        x_a_prev=x_a,
-        u_applied_prev=u_applied,
-    )
-    return new_state, record
 
 
 # ---- the recorded run and the re-run's scenario -------------------------------------------
@@ -501,13 +434,13 @@ def reprocess_many(
             for key, members in groups.items():
                 group_trackers[key] = states[members[0]].tracker
         for key, members in groups.items():
-            frame = track_frame(group_trackers[key], tick.image, params[members[0]])
+            frame = track_image(group_trackers[key], tick.image, params[members[0]])
             group_trackers[key] = frame.tracker
             for i in members:
                 if errors[i] is not None:
                     continue
                 try:
-                    states[i], step = step_from_tracked(states[i], frame, params[i], applied_prev)
+                    states[i], step = servo_update(states[i], frame, params[i], applied_prev)
                 except (np.linalg.LinAlgError, FloatingPointError, ValueError) as error:
                     errors[i] = f"stopped at step {k}: {error.__class__.__name__}: {error}"
                     continue

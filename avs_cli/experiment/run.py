@@ -23,7 +23,8 @@ from avs_cli.experiment.plots import affine_figure, points_figure
 from avs_cli.experiment.scenario import Scenario, resolved_yaml
 from avs_cli.experiment.trace import Trace, TraceBuilder
 from avs_cli.experiment.truth import truth_step
-from avs_cli.logio.mcap_sink import McapSink
+from avs_cli.logio.sinks import log_path as format_log_path
+from avs_cli.logio.sinks import open_sink
 from avs_cli.logio.records import JointState, Tick
 from avs_cli.sim.world import World
 
@@ -72,11 +73,12 @@ def run_scenario(
     timer: StageTimer | None = None,
     figures: bool = True,
 ) -> RunResult:
-    """Run the scenario closed loop; write log.mcap, scenario.yaml, summary.json, figures."""
+    """Run the scenario closed loop; write the log (log.mcap, log_rosbag2/ or log.bag, as
+    ``log.format`` says), scenario.yaml, summary.json, figures."""
     out_dir.mkdir(parents=True, exist_ok=True)
     yaml_text = resolved_yaml(scenario)
     (out_dir / "scenario.yaml").write_text(yaml_text)
-    log_path = out_dir / "log.mcap"
+    log_path = format_log_path(scenario.log.format, out_dir)
     params = build.servo_params(scenario)
     rad_per_unit = build.joint_unit_in_rad(scenario.units.joint)
     rng = np.random.default_rng(scenario.seed)
@@ -87,7 +89,9 @@ def run_scenario(
     clock = time.perf_counter
     metadata = {"scenario_yaml": yaml_text, "avs_version": __version__, "scenario_name": scenario.name}
 
-    with World(build.sim_config(scenario)) as world, McapSink(log_path, metadata) as sink:
+    with World(build.sim_config(scenario)) as world, open_sink(
+        scenario.log.format, log_path, metadata, scenario.log.storage
+    ) as sink:
         controlled = world.controlled_joints
         image = _observe(world, rng, scenario.camera.noise_std)
         state = initial_state(image, params)

@@ -75,6 +75,21 @@ def typestore() -> Typestore:
     return store
 
 
+@cache
+def ros1_typestore() -> Typestore:
+    """The ROS 1 Noetic type store (Header has ``seq``) with tf2_msgs and avs_msgs registered.
+
+    Its generated definitions and md5sums are the canonical ROS 1 ones (a test checks the
+    standard types' md5sums against the values ``rosmsg md5`` prints), so ``rosbag`` accepts them.
+    """
+    store = get_typestore(Stores.ROS1_NOETIC)
+    # Noetic's store lacks tf2_msgs; its one message is this (ROS 1 and ROS 2 agree).
+    store.register(get_types_from_msg(msgs.TF_MESSAGE_MSG, msgs.TF_MESSAGE_TYPE))
+    for typename, text in msgs.OWN_MSGS.items():
+        store.register(get_types_from_msg(text, typename))
+    return store
+
+
 @dataclass(frozen=True)
 class Serialized:
     """One message ready for a log: topic, type, CDR bytes and its stamp [ns, simulated]."""
@@ -85,17 +100,20 @@ class Serialized:
     stamp_ns: int
 
 
-def _time(stamp_ns: int) -> object:
+def _time(store: Typestore, stamp_ns: int) -> object:
     if not 0 <= stamp_ns // _NS_PER_S <= _INT32_MAX:
         raise LogError(
             f"stamp {stamp_ns} ns does not fit builtin_interfaces/Time (0 to 2^31 - 1 s)"
         )
     sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
-    return typestore().types[msgs.TIME_TYPE](sec=sec, nanosec=nanosec)
+    return store.types[msgs.TIME_TYPE](sec=sec, nanosec=nanosec)
 
 
-def _header(stamp_ns: int, frame_id: str) -> object:
-    return typestore().types[msgs.HEADER_TYPE](stamp=_time(stamp_ns), frame_id=frame_id)
+def _header(store: Typestore, stamp_ns: int, frame_id: str, seq: int | None) -> object:
+    header_type = store.types[msgs.HEADER_TYPE]
+    if seq is None:
+        return header_type(stamp=_time(store, stamp_ns), frame_id=frame_id)
+    return header_type(seq=seq, stamp=_time(store, stamp_ns), frame_id=frame_id)
 
 
 def _flat(array: np.ndarray, dtype: type = np.float64) -> np.ndarray:
@@ -121,16 +139,33 @@ def serialize_scenario(scenario_yaml: str, stamp_ns: int) -> Serialized:
 
 
 def serialize_tick(tick: Tick) -> list[Serialized]:
-    """The messages of one tick, in ``TICK_TOPICS`` order, all stamped ``tick.stamp_ns``."""
+    """The messages of one tick as CDR, in ``TICK_TOPICS`` order, all stamped ``tick.stamp_ns``."""
     store = typestore()
+    return [
+        Serialized(topic, msgtype, store.serialize_cdr(message, msgtype), tick.stamp_ns)
+        for topic, msgtype, message in tick_messages(tick, store)
+    ]
+
+
+def tick_messages(
+    tick: Tick, store: Typestore, seq: int | None = None
+) -> list[tuple[str, str, object]]:
+    """(topic, type, message object) of one tick, in ``TICK_TOPICS`` order.
+
+    ``store`` is :func:`typestore` (ROS 2) or :func:`ros1_typestore`; for ROS 1 pass ``seq``,
+    the headers' sequence number (ROS 2 headers have none).
+    """
     types = store.types
     stamp = tick.stamp_ns
+
+    def header(frame_id: str) -> object:
+        return _header(store, stamp, frame_id, seq)
     image = np.asarray(tick.image)
     if image.ndim != 2 or image.dtype != np.uint8:
         raise LogError(f"tick image must be a 2-D uint8 array, got {image.ndim}-D {image.dtype}")
     height, width = image.shape
     image_msg = types[msgs.IMAGE_TYPE](
-        header=_header(stamp, CAMERA_FRAME),
+        header=header(CAMERA_FRAME),
         height=height,
         width=width,
         encoding=IMAGE_ENCODING,
@@ -141,7 +176,7 @@ def serialize_tick(tick: Tick) -> list[Serialized]:
 
     joints = tick.joints
     joint_msg = types[msgs.JOINT_STATE_TYPE](
-        header=_header(stamp, ""),
+        header=header(""),
         name=list(joints.names),
         position=_flat(joints.position_rad),
         velocity=_flat(joints.velocity_rad_s),
@@ -151,7 +186,10 @@ def serialize_tick(tick: Tick) -> list[Serialized]:
     w_T_c = _pose("w_T_c", tick.w_T_c)
     w_T_t = _pose("w_T_t", tick.w_T_t)
     tf_msg = types[msgs.TF_MESSAGE_TYPE](
-        transforms=[_transform(stamp, CAMERA_FRAME, w_T_c), _transform(stamp, TARGET_FRAME, w_T_t)]
+        transforms=[
+            _transform(types, header(WORLD_FRAME), CAMERA_FRAME, w_T_c),
+            _transform(types, header(WORLD_FRAME), TARGET_FRAME, w_T_t),
+        ]
     )
 
     servo = tick.servo
@@ -168,7 +206,7 @@ def serialize_tick(tick: Tick) -> list[Serialized]:
                 f" got shape {matrix.shape}"
             )
     step_msg = types[msgs.SERVO_STEP_TYPE](
-        header=_header(stamp, CAMERA_FRAME),
+        header=header(CAMERA_FRAME),
         step=servo.step,
         joint_names=list(tick.controlled_joints),
         joint_unit=tick.joint_unit,
@@ -191,7 +229,7 @@ def serialize_tick(tick: Tick) -> list[Serialized]:
 
     truth = tick.truth
     truth_msg = types[msgs.TRUTH_STEP_TYPE](
-        header=_header(stamp, CAMERA_FRAME),
+        header=header(CAMERA_FRAME),
         step=truth.step,
         points_true=_flat(truth.points_true),
         j_a_true=_flat(truth.J_a_true),
@@ -202,17 +240,18 @@ def serialize_tick(tick: Tick) -> list[Serialized]:
 
     messages = (image_msg, joint_msg, tf_msg, step_msg, truth_msg)
     return [
-        Serialized(topic, msgtype, store.serialize_cdr(message, msgtype), stamp)
+        (topic, msgtype, message)
         for (topic, msgtype), message in zip(TICK_TOPICS.items(), messages, strict=True)
     ]
 
 
-def _transform(stamp_ns: int, child_frame: str, w_T_x: np.ndarray) -> object:
-    types = typestore().types
+def _transform(
+    types: Mapping[str, Any], header: object, child_frame: str, w_T_x: np.ndarray
+) -> object:
     x, y, z, w = quaternion_from_rotation(w_T_x[:3, :3])
     tx, ty, tz = w_T_x[:3, 3]
     return types[msgs.TRANSFORM_STAMPED_TYPE](
-        header=_header(stamp_ns, WORLD_FRAME),
+        header=header,
         child_frame_id=child_frame,
         transform=types[msgs.TRANSFORM_TYPE](
             translation=types[msgs.VECTOR3_TYPE](x=float(tx), y=float(ty), z=float(tz)),

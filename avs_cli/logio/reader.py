@@ -1,5 +1,11 @@
-"""Reading avs MCAP logs back: ticks, metadata, the scenario, a summary.
+"""Reading avs logs back (MCAP, ROS 2 bag, ROS 1 bag): ticks, metadata, the scenario, a summary.
 
+:func:`log_format` tells the kind of a path; bags are read by :mod:`.bag_reader` (rosbags'
+AnyReader), plain MCAP files here, and every function returns the same records for all three.
+A ROS 2 bag directory without ``metadata.yaml`` (a killed run) is read through its MCAP
+storage file, as a truncated log.
+
+MCAP:
 Every reader walks the file's records front to back and parses a record only once all of its
 bytes are in the file. A complete file and one that never got its summary and footer (a
 killed run) therefore read the same way: the truncated one simply ends after its last complete
@@ -17,7 +23,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any, Final
+from typing import IO, Any, Final, Literal
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -27,6 +33,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 
 from avs_cli.errors import LogError
+from avs_cli.logio import bag_reader
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
     TOPIC_SCENARIO,
@@ -38,6 +45,9 @@ from avs_cli.logio.mcap_sink import METADATA_NAME, SCENARIO_YAML_KEY
 from avs_cli.logio.records import Tick
 
 MAGIC: Final = b"\x89MCAP0\r\n"
+#: The first line of every ROS 1 bag (format 2.0).
+ROSBAG1_MAGIC: Final = b"#ROSBAG V2.0\n"
+LogFormat = Literal["mcap", "rosbag2", "rosbag1"]
 _PREFIX: Final = struct.Struct("<BQ")  # record opcode, length of the record body [bytes]
 _FOOTER_BODY_BYTES: Final = 8 + 8 + 4  # summary_start, summary_offset_start, summary_crc
 
@@ -61,6 +71,8 @@ class LogSummary:
     end_ns: int | None
     #: True when the file has no footer (the run was killed): it ends at its last whole chunk
     truncated: bool
+    #: the log's format: "mcap", "rosbag2" or "rosbag1"
+    format: LogFormat = "mcap"
 
     def count(self, topic: str) -> int:
         """Messages on ``topic`` (0 if the log has no such topic)."""
@@ -175,9 +187,59 @@ _PARSED: Final[dict[int, type]] = {
 }
 
 
+def log_format(path: str | Path) -> LogFormat:
+    """What ``path`` is: "mcap", "rosbag2" (a bag directory) or "rosbag1"; LogError otherwise."""
+    path = Path(path)
+    if path.is_dir():
+        if (path / bag_reader.ROSBAG2_METADATA).is_file():
+            return "rosbag2"
+        if _unfinished_rosbag2_storage(path) is not None:
+            return "mcap"
+        raise LogError(f"{path} is a directory but not a ROS 2 bag (no {bag_reader.ROSBAG2_METADATA})")
+    if path.name == bag_reader.ROSBAG2_METADATA or path.suffix == ".db3":
+        return log_format(path.parent)
+    try:
+        with open(path, "rb") as f:
+            start = f.read(max(len(MAGIC), len(ROSBAG1_MAGIC)))
+    except OSError as error:
+        raise LogError(f"cannot open log {path}: {error.strerror}") from error
+    if not start:
+        raise LogError(f"{path} is empty: not a log (a run killed before its first write?)")
+    if start.startswith(MAGIC):
+        return "mcap"
+    if start.startswith(ROSBAG1_MAGIC):
+        return "rosbag1"
+    raise LogError(f"{path} is not an MCAP file or a ROS bag (no MCAP or ROS bag magic at its start)")
+
+
+def _unfinished_rosbag2_storage(path: Path) -> Path | None:
+    """The MCAP storage file of a ROS 2 bag directory that never got its metadata.yaml."""
+    storage = sorted(path.glob("*.mcap"))
+    return storage[0] if len(storage) == 1 else None
+
+
+def _mcap_file(path: str | Path) -> Path:
+    """The MCAP file to scan for ``path`` (itself, or an unfinished rosbag2's storage file)."""
+    path = Path(path)
+    if path.is_dir():
+        storage = _unfinished_rosbag2_storage(path)
+        if storage is not None:
+            return storage
+    return path
+
+
+def _is_bag(path: str | Path) -> bool:
+    return log_format(path) != "mcap"
+
+
 def is_truncated(path: str | Path) -> bool:
-    """True when the log never got its footer (its run was killed): it ends at a cut."""
-    with _RecordScan(path) as scan:
+    """True when the log never got its footer (its run was killed): it ends at a cut.
+
+    Bags that open are finished (rosbags refuses an unindexed ROS 1 bag).
+    """
+    if _is_bag(path):
+        return False
+    with _RecordScan(_mcap_file(path)) as scan:
         return not scan.has_footer()
 
 
@@ -188,7 +250,10 @@ def read_ticks(path: str | Path) -> Iterator[Tick]:
     chunks are yielded and iteration ends cleanly; a tick split by the cut is dropped. Arrays in
     the ticks are read-only views on the message bytes.
     """
-    with _RecordScan(path) as scan:
+    if _is_bag(path):
+        yield from bag_reader.read_bag_ticks(Path(path))
+        return
+    with _RecordScan(_mcap_file(path)) as scan:
         pending: dict[int, dict[str, Any]] = {}
         for channel, schema_name, message in scan.messages():
             topic = channel.topic
@@ -211,8 +276,14 @@ def read_ticks(path: str | Path) -> Iterator[Tick]:
 
 
 def read_metadata(path: str | Path) -> dict[str, str]:
-    """The run's key/value metadata (the MCAP metadata record ``avs``)."""
-    with _RecordScan(path) as scan:
+    """The run's key/value metadata (the MCAP metadata record ``avs``; a ROS 2 bag's
+    custom_data; a ROS 1 bag has only the scenario, from its /avs/scenario message)."""
+    fmt = log_format(path)
+    if fmt == "rosbag2":
+        return bag_reader.read_bag_custom_data(Path(path))
+    if fmt == "rosbag1":
+        return {SCENARIO_YAML_KEY: bag_reader.read_bag_scenario_yaml(Path(path))}
+    with _RecordScan(_mcap_file(path)) as scan:
         for record in scan.records(open_chunks=False):
             if isinstance(record, Metadata) and record.name == METADATA_NAME:
                 return dict(record.metadata)
@@ -221,7 +292,9 @@ def read_metadata(path: str | Path) -> dict[str, str]:
 
 def read_scenario_yaml(path: str | Path) -> str:
     """The fully resolved scenario YAML the run was made from (its /avs/scenario message)."""
-    with _RecordScan(path) as scan:
+    if _is_bag(path):
+        return bag_reader.read_bag_scenario_yaml(Path(path))
+    with _RecordScan(_mcap_file(path)) as scan:
         for channel, _, message in scan.messages():
             if channel.topic == TOPIC_SCENARIO:
                 return str(deserialize(message.data, TOPICS[TOPIC_SCENARIO]).data)
@@ -237,9 +310,13 @@ def read_scenario_yaml(path: str | Path) -> str:
 def summarize(path: str | Path) -> LogSummary:
     """Topics with message types and counts, first and last log time, and truncation.
 
-    A finished log answers from its summary section; a truncated one is scanned.
+    A finished log answers from its summary section (a bag: its index); a truncated one is
+    scanned.
     """
-    with _RecordScan(path) as scan:
+    fmt = log_format(path)
+    if fmt != "mcap":
+        return _bag_summary(Path(path), fmt)
+    with _RecordScan(_mcap_file(path)) as scan:
         if scan.has_footer():
             summary = _summary_section(scan)
             if summary is not None:
@@ -254,6 +331,18 @@ def summarize(path: str | Path) -> LogSummary:
         return _log_summary(
             scan.channels, scan.schemas, counts, start_ns, end_ns, truncated=not scan.has_footer()
         )
+
+
+def _bag_summary(path: Path, fmt: LogFormat) -> LogSummary:
+    topics, start_ns, end_ns = bag_reader.bag_topic_counts(path)
+    return LogSummary(
+        topics=tuple(TopicSummary(topic, msgtype, count) for topic, msgtype, count in topics),
+        message_count=sum(count for _, _, count in topics),
+        start_ns=start_ns,
+        end_ns=end_ns,
+        truncated=False,
+        format=fmt,
+    )
 
 
 def _summary_section(scan: _RecordScan) -> LogSummary | None:

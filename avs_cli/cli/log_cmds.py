@@ -1,0 +1,94 @@
+"""``avs inspect``, ``avs recover``, ``avs replay``: a log (MCAP, ROS 2 bag, ROS 1 bag) back."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.table import Table
+
+from avs_cli.cli import app
+from avs_cli.cli.common import expected_errors, out
+from avs_cli.errors import LogError
+from avs_cli.experiment.inspect import inspect_log
+from avs_cli.experiment.replay import Selection, replay_plots, replay_rerun
+from avs_cli.logio.recover import recover_mcap
+
+LogArgument = Annotated[
+    Path, typer.Argument(help="The log: a .mcap file, a ROS 2 bag directory or a ROS 1 .bag.")
+]
+
+
+def _existing(path: Path) -> Path:
+    if not path.exists():
+        raise LogError(f"{path}: no such log")
+    return path
+
+
+def _value(value: object) -> str:
+    return "-" if value is None else str(value)
+
+
+@app.command("inspect")
+@expected_errors
+def inspect(
+    log: LogArgument,
+    scenario: Annotated[
+        bool, typer.Option("--scenario", help="Print only the embedded scenario YAML (re-runnable).")
+    ] = False,
+) -> None:
+    """What a log holds: format, duration, topics with counts and rates, the embedded scenario
+    and its key parameters, and how the run ended."""
+    report = inspect_log(_existing(log))
+    if scenario:
+        typer.echo(report.scenario_yaml, nl=not report.scenario_yaml.endswith("\n"))
+        return
+    out.print(f"[bold]{report.path}[/]: {report.format}, {report.duration_s:.3f} s simulated")
+    out.print(f"run ended: [bold]{report.ended}[/] ({report.ended_detail})")
+    table = Table(title_justify="left")
+    for column in ("topic", "type", "messages", "rate Hz"):
+        table.add_column(column, justify="right" if column in ("messages", "rate Hz") else "left")
+    for t in report.topics:
+        rate = "-" if t.rate_hz is None else f"{t.rate_hz:.2f}"
+        table.add_row(t.topic, t.msgtype, str(t.message_count), rate)
+    out.print(table)
+    params = ", ".join(f"{k} = {_value(v)}" for k, v in report.parameters.items())
+    out.print(f"scenario [bold]{report.scenario_name or '?'}[/]: {params}")
+
+
+@app.command("recover")
+@expected_errors
+def recover(
+    log: LogArgument,
+    out_path: Annotated[Path, typer.Option("--out", "-o", help="The complete copy to write (.mcap).")],
+) -> None:
+    """Write a complete copy (summary and footer) of a truncated MCAP log, e.g. of a killed run."""
+    copied = recover_mcap(_existing(log), out_path)
+    out.print(f"wrote {out_path}: {copied} messages")
+
+
+@app.command("replay")
+@expected_errors
+def replay(
+    log: LogArgument,
+    plots: Annotated[Optional[Path], typer.Option("--plots", help="Write affine.png and points.png into DIR.")] = None,
+    rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Write a rerun recording (.rrd).")] = None,
+    spawn: Annotated[bool, typer.Option("--spawn", help="Open the rerun viewer.")] = False,
+    start: Annotated[Optional[float], typer.Option("--start", help="Start [s from the first tick].")] = None,
+    end: Annotated[Optional[float], typer.Option("--end", help="End [s from the first tick].")] = None,
+    topics: Annotated[
+        Optional[list[str]], typer.Option("--topics", help="Topics to replay (repeatable) [default: all].")
+    ] = None,
+) -> None:
+    """Replay a log as figures (--plots) or a rerun recording (--rrd, --spawn), on its simulated time."""
+    _existing(log)
+    if plots is None and rrd is None and not spawn:
+        raise LogError("nothing to do: give --plots DIR, --rrd FILE or --spawn")
+    selection = Selection.of(start, end, topics)
+    if plots is not None:
+        written = replay_plots(log, plots, selection)
+        out.print("wrote " + ", ".join(str(p) for p in written))
+    if rrd is not None or spawn:
+        count = replay_rerun(log, rrd, selection, spawn=spawn)
+        out.print(f"logged {count} ticks to rerun" + (f": {rrd}" if rrd is not None else ""))

@@ -1,0 +1,429 @@
+"""``avs compare``: one scenario under several gain sets, side by side.
+
+Closed loop (default): each gain set re-simulates the same scenario and seed in its own worker
+process (``run_scenario``), so the answer is "what would have happened". ``--offline LOG``
+instead re-runs the log's recorded images (``reprocess_many``): open loop, "what these gains
+would have commanded at the recorded views"; every output says so.
+
+A gain set is a list of ``--set`` overrides plus a label: a YAML file (a mapping of key paths to
+values, optional ``label``) or one point of ``--grid`` products. Every gain set is validated
+before any run starts (bad input is one error line); a run that raises or diverges is a result
+(verdict ``diverged``, its error recorded), never a crash of the comparison.
+
+Verdicts (closed loop), the first rule that applies:
+
+- *diverged*: the run raised, stopped early (``outcome`` not ``completed``), or its estimate
+  diverged (summary ``estimate_diverging``: ‖Ĵ‖ grew more than 100-fold or a command was not
+  finite);
+- *lost track*: the tracker lost a template at some tick (summary ``tracker_lost_any``);
+- *oscillating*: in some phase, some feature error (d_x, d_y, λ-1, φ) swings beyond its
+  tolerance with alternating sign at least ``OSCILLATION_REVERSALS`` times (a there-and-back
+  motion followed smoothly gives one or two reversals);
+- *sluggish*: some phase does not end with the view back within the tolerances (summary
+  ``back`` false);
+- *tracked*: otherwise.
+
+Open loop (``--offline``) there is no closed-loop verdict: *diverged* when the re-run failed or
+a counterfactual command was not finite or exceeded ``DIVERGED_COMMAND``, else *open loop*.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import multiprocessing
+import os
+import re
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from avs_cli.errors import AvsError, ScenarioError
+from avs_cli.experiment.metrics import FEATURES, _tolerances, phases
+from avs_cli.experiment.plots import command_overlay_figure, overlay_figure
+from avs_cli.experiment.reprocess import (
+    DIVERGED_COMMAND,
+    OPEN_LOOP,
+    command_differences,
+    reprocess_many,
+)
+from avs_cli.experiment.scenario import (
+    Scenario,
+    apply_override,
+    load_raw,
+    scenario_from_mapping,
+)
+from avs_cli.experiment.trace import Trace
+
+VERDICTS = ("tracked", "sluggish", "oscillating", "lost track", "diverged")
+OPEN_LOOP_VERDICT = "open loop"
+#: sign reversals of a feature's error beyond its tolerance, within one phase, that mean oscillating
+OSCILLATION_REVERSALS = 3
+_GRID_RE = re.compile(r"^\s*([^=]+?)\s*=(.*)$", re.DOTALL)
+
+
+@dataclass(frozen=True)
+class GainSet:
+    """One gain set: a label and its ``--set`` overrides (``key.path=value``, YAML value)."""
+
+    label: str
+    overrides: tuple[str, ...]
+
+
+def load_gain_file(path: Path) -> GainSet:
+    """A gain file: a YAML mapping of key paths to values, e.g. ``controller.K_a: [...]``,
+    plus an optional ``label`` (default: the file's stem)."""
+    raw = load_raw(Path(path))
+    label = str(raw.pop("label", Path(path).stem))
+    if not raw:
+        raise ScenarioError(f"{path}: a gain file maps key paths to values; it has none")
+    return GainSet(label, tuple(f"{key}={json.dumps(value)}" for key, value in raw.items()))
+
+
+def _split_values(text: str) -> list[str]:
+    """Split at commas outside brackets/braces, so list values survive."""
+    parts, depth, current = [], 0, ""
+    for ch in text:
+        depth += ch in "[{"
+        depth -= ch in "]}"
+        if ch == "," and depth == 0:
+            parts.append(current.strip())
+            current = ""
+        else:
+            current += ch
+    parts.append(current.strip())
+    return parts
+
+
+def parse_grid(spec: str) -> tuple[str, list[str]]:
+    """``'controller.K_a[0]=0.01,0.03,0.1'`` → (key, values)."""
+    match = _GRID_RE.match(spec)
+    values = _split_values(match.group(2)) if match else []
+    if not match or not all(values):
+        raise ScenarioError(f"--grid {spec!r}: expected KEY.PATH=V1,V2,..., e.g. 'controller.K_a[0]=0.01,0.03,0.1'")
+    return match.group(1), values
+
+
+def grid_gain_sets(specs: Sequence[str]) -> list[GainSet]:
+    """The product of every ``--grid`` axis, one gain set per combination."""
+    axes = [parse_grid(s) for s in specs]
+    sets = []
+    for combo in itertools.product(*(values for _, values in axes)):
+        overrides = tuple(f"{key}={value}" for (key, _), value in zip(axes, combo))
+        label = " ".join(f"{key.split('.')[-1]}={value}" for (key, _), value in zip(axes, combo))
+        sets.append(GainSet(label, overrides))
+    return sets
+
+
+def validate(scenario_path: Path, base: Sequence[str], gain_sets: Sequence[GainSet]) -> list[Scenario]:
+    """Every gain set's scenario, validated before any run starts (ScenarioError on bad input)."""
+    if not gain_sets:
+        raise ScenarioError("no gain sets: give --gains FILE ... or --grid KEY=V1,V2")
+    labels = [g.label for g in gain_sets]
+    if len(set(labels)) != len(labels):
+        raise ScenarioError(f"gain set labels must be unique, got {labels}")
+    raw = load_raw(scenario_path)
+    out = []
+    for g in gain_sets:
+        mapping = json.loads(json.dumps(raw))  # a deep copy of plain YAML data
+        for assignment in (*base, *g.overrides):
+            apply_override(mapping, assignment)
+        out.append(scenario_from_mapping(mapping, f"{scenario_path} [{g.label}]"))
+    return out
+
+
+# ---- verdicts ---------------------------------------------------------------------------
+
+
+def reversals(error: np.ndarray, tolerance: float) -> int:
+    """Sign alternations of the excursions of ``error`` (K,) beyond ±tolerance."""
+    signs = np.sign(error[np.abs(error) > tolerance])
+    if signs.size < 2:
+        return 0
+    return int(np.count_nonzero(np.diff(signs)))
+
+
+def oscillation(trace: Trace, scenario: Scenario) -> int:
+    """The most sign reversals beyond tolerance of any feature in any phase."""
+    tol = _tolerances(scenario)
+    worst = 0
+    for ph in phases(scenario):
+        sel = (trace.t_s >= ph.start_s) & (trace.t_s < ph.end_s)
+        for i in range(len(FEATURES)):
+            worst = max(worst, reversals(trace.affine_error[sel, i], float(tol[i])))
+    return worst
+
+
+def verdict(summary: dict | None, trace: Trace | None, scenario: Scenario, error: str | None) -> str:
+    """The closed-loop verdict of one run, by the rules in this module's docstring."""
+    if error is not None or summary is None or trace is None or not len(trace.t_s):
+        return "diverged"
+    if not summary.get("outcome", "").startswith("completed") or summary.get("estimate_diverging"):
+        return "diverged"
+    if summary.get("tracker_lost_any"):
+        return "lost track"
+    if oscillation(trace, scenario) >= OSCILLATION_REVERSALS:
+        return "oscillating"
+    if not all(p["back"] for p in summary.get("phases", [])):
+        return "sluggish"
+    return "tracked"
+
+
+# ---- closed-loop runs in worker processes -------------------------------------------------
+
+
+def _closed_loop_worker(scenario_path: str, overrides: list[str], out_dir: str) -> dict:
+    """One closed-loop run in a worker process; never raises (the error becomes the result)."""
+    from avs_cli.experiment.run import run_scenario
+    from avs_cli.experiment.scenario import load_scenario
+
+    try:
+        scenario = load_scenario(Path(scenario_path), overrides)
+        result = run_scenario(scenario, Path(out_dir), figures=True)
+        return {"summary": result.summary, "trace": result.trace, "error": None}
+    except Exception as error:  # noqa: BLE001 - a crashing run is a result, not a crash
+        kind = "" if isinstance(error, AvsError) else f"{error.__class__.__name__}: "
+        return {"summary": None, "trace": None, "error": f"{kind}{error}".splitlines()[0]}
+
+
+@dataclass
+class CompareRow:
+    """One gain set's result."""
+
+    label: str
+    overrides: tuple[str, ...]
+    verdict: str
+    out_dir: Path | None
+    summary: dict | None = None
+    error: str | None = None
+    trace: Trace | None = field(default=None, repr=False)
+    offline: dict | None = None
+
+
+def _slug(index: int, label: str) -> str:
+    return f"{index:02d}-" + (re.sub(r"[^A-Za-z0-9_.=-]+", "_", label).strip("_")[:60] or "set")
+
+
+def _start_method() -> str:
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+
+def compare_closed_loop(
+    scenario_path: Path,
+    gain_sets: Sequence[GainSet],
+    out_dir: Path,
+    base: Sequence[str] = (),
+    jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[CompareRow]:
+    """Run every gain set closed loop in ``jobs`` worker processes; write the outputs."""
+    scenarios = validate(scenario_path, base, gain_sets)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(gain_sets)))
+    run_dirs = [out_dir / _slug(i, g.label) for i, g in enumerate(gain_sets)]
+    results: dict[int, dict] = {}
+    context = multiprocessing.get_context(_start_method())
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures: dict[Future, int] = {
+            pool.submit(_closed_loop_worker, str(scenario_path), [*base, *g.overrides], str(d)): i
+            for i, (g, d) in enumerate(zip(gain_sets, run_dirs))
+        }
+        for done, future in enumerate(as_completed(futures), start=1):
+            i = futures[future]
+            try:
+                results[i] = future.result()
+            except Exception as error:  # noqa: BLE001 - a dead worker (e.g. a segfault) is a result
+                results[i] = {"summary": None, "trace": None, "error": f"worker failed: {error.__class__.__name__}: {error}"}
+            if progress is not None:
+                progress(done, len(gain_sets))
+    rows = []
+    for i, (g, s, d) in enumerate(zip(gain_sets, scenarios, run_dirs)):
+        r = results[i]
+        rows.append(CompareRow(g.label, g.overrides, verdict(r["summary"], r["trace"], s, r["error"]), d,
+                               r["summary"], r["error"], r["trace"]))
+    write_outputs(rows, scenarios[0], out_dir, open_loop=False)
+    return rows
+
+
+def compare_offline(
+    log: Path,
+    gain_sets: Sequence[GainSet],
+    out_dir: Path,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[CompareRow]:
+    """Compare gain sets over one recorded log, open loop (decode and track once)."""
+    if not gain_sets:
+        raise ScenarioError("no gain sets: give --gains FILE ... or --grid KEY=V1,V2")
+    recorded, t_s, joints, runs = reprocess_many(log, [g.overrides for g in gain_sets], progress)
+    rec_cmd = np.asarray([s.command_applied for s in recorded])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for g, run in zip(gain_sets, runs):
+        cmd = np.asarray([s.command_applied for s in run.steps]) if run.steps else np.zeros((0, rec_cmd.shape[1]))
+        raw = np.asarray([s.command for s in run.steps]) if run.steps else cmd
+        n = len(cmd)
+        finite = bool(np.all(np.isfinite(raw)))
+        huge = bool(n and finite and np.max(np.abs(raw)) > DIVERGED_COMMAND)
+        error = run.error or (None if finite else "a counterfactual command was not finite") or (
+            f"a counterfactual command exceeded {DIVERGED_COMMAND:g}" if huge else None)
+        offline = {
+            "mode": OPEN_LOOP,
+            "ticks": n,
+            "ticks_limited": int(np.sum(np.any(raw != cmd, axis=1))) if n else 0,
+            "peak_command": float(np.max(np.abs(raw))) if n and finite else None,
+            "command_applied_vs_recorded": command_differences(rec_cmd[:n], cmd, t_s[:n], runs[0].scenario, joints)
+            if n and finite else None,
+        }
+        rows.append(CompareRow(g.label, g.overrides, "diverged" if error else OPEN_LOOP_VERDICT, None,
+                               None, error, None, offline))
+    write_outputs(rows, runs[0].scenario, out_dir, open_loop=True)
+    command_overlay_figure(
+        t_s, rec_cmd,
+        {r.label: np.asarray([s.command_applied for s in run.steps]) for r, run in zip(rows, runs) if run.steps},
+        joints, runs[0].scenario, out_dir / "overlay.png",
+        title=f"{runs[0].scenario.name}: applied commands per gain set, OPEN LOOP over {Path(log).name}",
+    )
+    return rows
+
+
+# ---- outputs ----------------------------------------------------------------------------
+
+
+def _phase_entries(row: CompareRow) -> list[dict]:
+    return (row.summary or {}).get("phases", [])
+
+
+def row_record(row: CompareRow) -> dict:
+    """One gain set in compare.json."""
+    rec: dict[str, Any] = {
+        "label": row.label,
+        "overrides": list(row.overrides),
+        "verdict": row.verdict,
+        "error": row.error,
+        "run_dir": row.out_dir.name if row.out_dir else None,
+    }
+    if row.summary is not None:
+        s = row.summary
+        rec.update({
+            "outcome": s.get("outcome"),
+            "commands_clipped": s.get("commands_clipped"),
+            "tracker_losses": sum(p["tracker_losses"] for p in s.get("phases", [])),
+            "estimate_growth": s.get("estimate_growth"),
+            "paper_checks_pass": s.get("paper_checks_pass"),
+            "phases": [
+                {k: p.get(k) for k in ("name", "peak", "rms", "peak_point_error_px", "return_time_s",
+                                       "back", "commands_clipped", "tracker_losses")}
+                for p in s.get("phases", [])
+            ],
+        })
+    if row.trace is not None and len(row.trace.t_s):
+        rec["oscillation_reversals"] = None  # filled by write_outputs (needs the scenario)
+    if row.offline is not None:
+        rec["open_loop"] = row.offline
+    return rec
+
+
+def csv_rows(records: Sequence[dict]) -> list[dict]:
+    out = []
+    for rec in records:
+        flat: dict[str, Any] = {k: rec.get(k) for k in ("label", "verdict", "outcome", "commands_clipped",
+                                                         "tracker_losses", "error")}
+        flat["overrides"] = "; ".join(rec["overrides"])
+        for i, p in enumerate(rec.get("phases", [])):
+            for f in FEATURES:
+                flat[f"phase{i}.peak_{f}"] = p["peak"][f]
+            flat[f"phase{i}.peak_point_px"] = p["peak_point_error_px"]
+            flat[f"phase{i}.return_time_s"] = p.get("return_time_s")
+            flat[f"phase{i}.back"] = p["back"]
+        if "open_loop" in rec:
+            ol = rec["open_loop"]
+            flat["open_loop.ticks"] = ol["ticks"]
+            flat["open_loop.ticks_limited"] = ol["ticks_limited"]
+            flat["open_loop.peak_command"] = ol["peak_command"]
+            diff = ol["command_applied_vs_recorded"]
+            if diff:
+                for j, v in diff["whole_run"]["rms"].items():
+                    flat[f"open_loop.rms_diff_{j}"] = v
+        out.append(flat)
+    return out
+
+
+def markdown(records: Sequence[dict], scenario: Scenario, open_loop: bool) -> str:
+    mode = ("**OPEN LOOP** (recorded images re-run; commands are counterfactual, no closed-loop "
+            "verdict possible)" if open_loop else "closed loop (each gain set re-simulated, same scenario and seed)")
+    lines = [f"# avs compare: {scenario.name}", "", f"Mode: {mode}.", ""]
+    if open_loop:
+        lines += ["| gain set | verdict | ticks | rate-limited ticks | peak command | overrides |",
+                  "|---|---|---|---|---|---|"]
+        for r in records:
+            ol = r["open_loop"]
+            peak = "-" if ol["peak_command"] is None else f"{ol['peak_command']:.3g}"
+            lines.append(f"| {r['label']} | {r['verdict']} | {ol['ticks']} | {ol['ticks_limited']} | {peak} | "
+                         f"{'; '.join(r['overrides'])} |")
+    else:
+        names = [p.name for p in phases(scenario)]
+        lines += ["| gain set | verdict | clipped | lost | " + " | ".join(f"{n}: peak pt px / back" for n in names) + " |",
+                  "|---|---|---|---|" + "---|" * len(names)]
+        for r in records:
+            cells = []
+            by_name = {p["name"]: p for p in r.get("phases", [])}
+            for n in names:
+                p = by_name.get(n)
+                cells.append("-" if p is None else f"{p['peak_point_error_px']:.2f} / {'yes' if p['back'] else 'no'}")
+            lines.append(f"| {r['label']} | {r['verdict']}{' (' + r['error'] + ')' if r.get('error') else ''} | "
+                         f"{r.get('commands_clipped', '-')} | {r.get('tracker_losses', '-')} | " + " | ".join(cells) + " |")
+    lines += ["", "Verdict rules:", ""] + [
+        "> " + line for line in verdict_rules().splitlines()
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def verdict_rules() -> str:
+    """The verdict rules as written in this module's docstring, constants filled in."""
+    text = (__doc__ or "").split("Verdicts (closed loop), the first rule that applies:", 1)[1].strip()
+    return (text.replace("``OSCILLATION_REVERSALS``", str(OSCILLATION_REVERSALS))
+            .replace("``DIVERGED_COMMAND``", f"{DIVERGED_COMMAND:g}"))
+
+
+def write_outputs(rows: Sequence[CompareRow], scenario: Scenario, out_dir: Path, open_loop: bool) -> None:
+    records = []
+    for row in rows:
+        rec = row_record(row)
+        if "oscillation_reversals" in rec:
+            rec["oscillation_reversals"] = oscillation(row.trace, scenario)
+        records.append(rec)
+    doc = {
+        "scenario": scenario.name,
+        "mode": OPEN_LOOP if open_loop else "closed loop",
+        "gain_sets": records,
+        "verdict_rules": verdict_rules(),
+    }
+    (out_dir / "compare.json").write_text(json.dumps(doc, indent=2) + "\n")
+    flat = csv_rows(records)
+    columns: list[str] = []
+    for f in flat:
+        columns += [c for c in f if c not in columns]
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(flat)
+    (out_dir / "compare.csv").write_text(buffer.getvalue())
+    (out_dir / "compare.md").write_text(markdown(records, scenario, open_loop))
+    if not open_loop:
+        overlay_figure({r.label: r.trace for r in rows if r.trace is not None}, scenario, out_dir / "overlay.png",
+                       title=f"{scenario.name}: affine features per gain set (closed loop)")
+
+
+def gain_sets_from(files: Sequence[Path], grids: Sequence[str]) -> list[GainSet]:
+    """Gain sets from ``--gains`` files, then the ``--grid`` product (when given)."""
+    sets = [load_gain_file(p) for p in files]
+    if grids:
+        sets += grid_gain_sets(grids)
+    return sets
+

@@ -1,0 +1,118 @@
+"""Reading ROS 2 and ROS 1 bags back with rosbags' AnyReader: the same Ticks as from MCAP.
+
+AnyReader builds its types from the definitions each bag embeds (ROS 1: the Noetic ones, with
+``Header.seq``), checks their hashes, and deserialises CDR or ROS 1 as the bag needs. Field
+names are the same in both, so :func:`~avs_cli.logio.convert.tick_from_messages` rebuilds a
+Tick from either.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Final
+
+import yaml
+from rosbags.highlevel import AnyReader
+
+from avs_cli.errors import LogError
+from avs_cli.logio.convert import (
+    REQUIRED_TICK_TOPICS,
+    TOPIC_SCENARIO,
+    TOPICS,
+    tick_from_messages,
+    typestore,
+)
+from avs_cli.logio.records import Tick
+
+#: The file that makes a directory a ROS 2 bag.
+ROSBAG2_METADATA: Final = "metadata.yaml"
+#: Metadata key of the scenario YAML in custom_data (the MCAP sink's key, too).
+SCENARIO_YAML_KEY: Final = "scenario_yaml"
+
+
+@contextmanager
+def open_bag(path: Path) -> Iterator[AnyReader]:
+    """An open AnyReader on the bag at ``path``; its failures become one-line LogErrors."""
+    try:
+        reader = AnyReader([Path(path)], default_typestore=typestore())
+        reader.open()
+    except Exception as error:  # rosbags raises AnyReaderError, ReaderError, KeyError, ...
+        hint = " (a killed ROS 1 run: try `rosbag reindex`)" if "index" in str(error) else ""
+        raise LogError(f"{path}: cannot read the bag: {error}{hint}") from error
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+def _deserialize(reader: AnyReader, path: Path, data: bytes, topic: str, msgtype: str) -> Any:
+    try:
+        return reader.deserialize(data, msgtype)
+    except Exception as error:  # rosbags' serde raises plain struct/index errors too
+        raise LogError(f"{path}: cannot decode a {msgtype} message on {topic}: {error}") from error
+
+
+def read_bag_ticks(path: Path) -> Iterator[Tick]:
+    """Every whole tick of the bag, in time order (see :func:`avs_cli.logio.reader.read_ticks`)."""
+    with open_bag(path) as reader:
+        connections = [c for c in reader.connections if c.topic in REQUIRED_TICK_TOPICS]
+        for connection in connections:
+            expected = TOPICS[connection.topic]
+            if connection.msgtype != expected:
+                raise LogError(
+                    f"{path}: topic {connection.topic} has type {connection.msgtype!r},"
+                    f" expected {expected}"
+                )
+        pending: dict[int, dict[str, Any]] = {}
+        for connection, stamp_ns, data in reader.messages(connections=connections):
+            parts = pending.setdefault(stamp_ns, {})
+            parts[connection.topic] = _deserialize(
+                reader, path, data, connection.topic, connection.msgtype
+            )
+            if len(parts) == len(REQUIRED_TICK_TOPICS):
+                del pending[stamp_ns]
+                yield tick_from_messages(stamp_ns, parts)
+        if pending:
+            stamp, parts = next(iter(pending.items()))
+            missing = ", ".join(sorted(REQUIRED_TICK_TOPICS - parts.keys()))
+            raise LogError(f"{path}: the tick at {stamp} ns lacks {missing}")
+
+
+def read_bag_scenario_yaml(path: Path) -> str:
+    """The scenario YAML of the bag: its /avs/scenario message, else rosbag2 custom_data."""
+    with open_bag(path) as reader:
+        connections = [c for c in reader.connections if c.topic == TOPIC_SCENARIO]
+        for connection, _, data in reader.messages(connections=connections):
+            return str(_deserialize(reader, path, data, connection.topic, connection.msgtype).data)
+    custom = read_bag_custom_data(path)
+    if SCENARIO_YAML_KEY in custom:
+        return custom[SCENARIO_YAML_KEY]
+    raise LogError(f"{path} holds no scenario (no {TOPIC_SCENARIO} message): not an avs log")
+
+
+def read_bag_custom_data(path: Path) -> dict[str, str]:
+    """A ROS 2 bag's ``custom_data`` (empty for ROS 1 bags and bags without it)."""
+    metadata_path = Path(path) / ROSBAG2_METADATA
+    if not metadata_path.is_file():
+        return {}
+    try:
+        info = yaml.safe_load(metadata_path.read_text())["rosbag2_bagfile_information"]
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as error:
+        raise LogError(f"{metadata_path}: unreadable rosbag2 metadata: {error}") from error
+    return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+
+
+def bag_topic_counts(path: Path) -> tuple[list[tuple[str, str, int]], int | None, int | None]:
+    """[(topic, type, message count)], first and last stamp [ns] (None when empty)."""
+    with open_bag(path) as reader:
+        topics = [
+            (connection.topic, connection.msgtype, connection.msgcount)
+            for connection in reader.connections
+        ]
+        count = sum(n for _, _, n in topics)
+        if count == 0:
+            return topics, None, None
+        # rosbags' end_time is one past the last message
+        return topics, reader.start_time, reader.end_time - 1

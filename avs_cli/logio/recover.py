@@ -1,0 +1,82 @@
+"""A complete copy of a truncated MCAP log: what a killed run left, with summary and footer.
+
+Most MCAP readers need the summary section and footer a killed run never wrote. The copy holds
+every record the cut file holds whole (metadata, schemas, channels, messages of its complete
+chunks, less a tick the cut split), rewritten by ``mcap``'s writer, so every reader opens it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.well_known import Profile
+from mcap.writer import CompressionType, Writer
+
+from avs_cli.errors import LogError
+from avs_cli.logio.convert import REQUIRED_TICK_TOPICS, TICK_TOPICS
+from avs_cli.logio.mcap_sink import CHUNK_SIZE_BYTES
+from avs_cli.logio.reader import _mcap_file, _RecordScan, log_format
+
+
+def recover_mcap(source: str | Path, destination: str | Path) -> int:
+    """Write the whole records of the MCAP log ``source`` to a finished ``destination``.
+
+    Returns the number of messages copied. ``source`` may also be an unfinished ROS 2 bag
+    directory (its MCAP storage file is copied). LogError if ``source`` is a bag or unreadable,
+    or ``destination`` is ``source``.
+    """
+    source, destination = Path(source), Path(destination)
+    if log_format(source) != "mcap":
+        raise LogError(f"{source} is a finished bag; recover copies MCAP logs only")
+    mcap_source = _mcap_file(source)
+    if destination.resolve() == mcap_source.resolve():
+        raise LogError(f"recover would overwrite its input {source}; choose another --out")
+    complete = _complete_tick_stamps(mcap_source)
+    schema_ids: dict[int, int] = {}
+    channel_ids: dict[int, int] = {}
+    copied = 0
+    try:
+        with _RecordScan(mcap_source) as scan, open(destination, "wb") as stream:
+            writer = Writer(stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD)
+            writer.start(profile=Profile.ROS2)
+            for record in scan.records():
+                if isinstance(record, Metadata):
+                    writer.add_metadata(record.name, dict(record.metadata))
+                elif isinstance(record, Schema) and record.id not in schema_ids:
+                    schema_ids[record.id] = writer.register_schema(
+                        record.name, record.encoding, record.data
+                    )
+                elif isinstance(record, Channel) and record.id not in channel_ids:
+                    channel_ids[record.id] = writer.register_channel(
+                        record.topic,
+                        record.message_encoding,
+                        schema_ids.get(record.schema_id, 0),
+                        dict(record.metadata),
+                    )
+                elif isinstance(record, Message) and record.channel_id in channel_ids:
+                    topic = scan.channels[record.channel_id].topic
+                    if topic in TICK_TOPICS and record.log_time not in complete:
+                        continue  # a tick the cut split: a finished log must not end in one
+                    writer.add_message(
+                        channel_ids[record.channel_id],
+                        record.log_time,
+                        record.data,
+                        record.publish_time,
+                        record.sequence,
+                    )
+                    copied += 1
+            writer.finish()
+    except OSError as error:
+        raise LogError(f"cannot write {destination}: {error.strerror}") from error
+    return copied
+
+
+def _complete_tick_stamps(path: Path) -> set[int]:
+    """Stamps [ns] at which the file holds every message a Tick is rebuilt from."""
+    seen: dict[int, set[str]] = {}
+    with _RecordScan(path) as scan:
+        for channel, _, message in scan.messages():
+            if channel.topic in REQUIRED_TICK_TOPICS:
+                seen.setdefault(message.log_time, set()).add(channel.topic)
+    return {stamp for stamp, topics in seen.items() if topics >= REQUIRED_TICK_TOPICS}

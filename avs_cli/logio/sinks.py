@@ -1,0 +1,48 @@
+"""The log formats behind one table: format name → sink class and log file name.
+
+``open_sink(fmt, out_dir, metadata)`` gives the sink of a format writing into ``out_dir``;
+every sink takes the same Ticks and writes the same topics, stamps and messages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Final, Literal
+
+from avs_cli.errors import LogError
+from avs_cli.logio.mcap_sink import McapSink
+from avs_cli.logio.rosbag1_sink import Rosbag1Sink
+from avs_cli.logio.rosbag2_sink import Rosbag2Sink, Storage
+from avs_cli.logio.sink import LogSink
+
+LogFormat = Literal["mcap", "rosbag2", "rosbag1"]
+
+#: Format → a factory (path, metadata, rosbag2 storage) → sink.
+SINKS: Final[dict[str, Callable[[Path, Mapping[str, str], Storage], LogSink]]] = {
+    "mcap": lambda path, metadata, storage: McapSink(path, metadata),
+    "rosbag2": lambda path, metadata, storage: Rosbag2Sink(path, metadata, storage),
+    "rosbag1": lambda path, metadata, storage: Rosbag1Sink(path, metadata),
+}
+#: Format → the log's name inside a run's output folder (rosbag2: a directory).
+LOG_NAMES: Final[dict[str, str]] = {
+    "mcap": "log.mcap",
+    "rosbag2": "log_rosbag2",
+    "rosbag1": "log.bag",
+}
+
+
+def log_path(fmt: LogFormat, out_dir: Path) -> Path:
+    """Where a run writing ``fmt`` puts its log in ``out_dir``."""
+    if fmt not in LOG_NAMES:
+        raise LogError(f"unknown log format {fmt!r}; expected one of {', '.join(LOG_NAMES)}")
+    return Path(out_dir) / LOG_NAMES[fmt]
+
+
+def open_sink(
+    fmt: LogFormat, path: Path, metadata: Mapping[str, str], storage: Storage = "mcap"
+) -> LogSink:
+    """The (not yet entered) sink writing ``fmt`` to ``path``."""
+    if fmt not in SINKS:
+        raise LogError(f"unknown log format {fmt!r}; expected one of {', '.join(SINKS)}")
+    return SINKS[fmt](Path(path), metadata, storage)

@@ -1,0 +1,135 @@
+"""avs reprocess: recorded images through the same step function, open loop."""
+
+import json
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from avs_cli.errors import AvsError, LogError, ScenarioError
+from avs_cli.experiment.reprocess import STEP_FIELDS, reprocess, reprocess_many
+from avs_cli.logio.reader import read_ticks
+
+FAST_K_A = "controller.K_a=[0.3, 0.3, 0.8, 1.5]"
+
+
+def same_bits(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("law", ["eq5", "eq13", "eq14"])
+def test_an_unchanged_rerun_reproduces_every_recorded_step_field_bit_for_bit(law, tiny_logs, tmp_path):
+    log = tiny_logs(law)
+    result = reprocess(log, out_dir=tmp_path / "rp", figure=False)
+    recorded = [t.servo for t in read_ticks(log)]
+    assert len(result.steps) == len(recorded) == 61
+    for rec, new in zip(recorded, result.steps):
+        for name in STEP_FIELDS:
+            a, b = getattr(rec, name), getattr(new, name)
+            if isinstance(a, np.ndarray):
+                assert same_bits(a, np.asarray(b, dtype=a.dtype)), (law, rec.step, name)
+            else:
+                assert a == b, (law, rec.step, name)
+    assert result.identical and json.loads((tmp_path / "rp" / "diff.json").read_text())["identical"]
+
+
+def test_the_rerun_log_holds_the_recorded_images_and_the_rerun_steps(tiny_logs, tmp_path):
+    log = tiny_logs("eq14")
+    result = reprocess(log, [FAST_K_A], out_dir=tmp_path / "rp")
+    written = list(read_ticks(result.log_path))
+    recorded = list(read_ticks(log))
+    assert len(written) == len(recorded)
+    assert all(same_bits(w.image, r.image) for w, r in zip(written, recorded))
+    assert all(same_bits(w.servo.command, s.command) for w, s in zip(written, result.steps))
+    assert {p.name for p in (tmp_path / "rp").iterdir()} >= {"reprocess.mcap", "diff.json", "diff.png", "scenario.yaml"}
+
+
+def test_changed_gains_change_only_the_counterfactual_commands(tiny_logs, tmp_path):
+    diff = reprocess(tiny_logs("eq14"), [FAST_K_A], out_dir=tmp_path / "rp", write_log=False, figure=False).diff
+    fields = diff["fields"]
+    for image_or_recorded in ("points", "affine", "tracker_scores", "J_a_hat", "J_x_hat"):
+        assert fields[image_or_recorded]["ticks_differing"] == 0, image_or_recorded
+    assert fields["command"]["ticks_differing"] > 0
+    assert "command" in diff["depends_on"]["counterfactual (never sent to the robot)"]
+    assert diff["mode"].startswith("open loop")
+    whole = diff["command"]["whole_run"]
+    assert set(whole["rms"]) == set(diff["joints"]) and max(whole["peak"].values()) > 0
+    assert diff["command"]["phases"][0]["name"] == "rest"
+
+
+def test_a_changed_tracker_changes_the_image_dependent_results(tiny_logs, tmp_path):
+    diff = reprocess(tiny_logs("eq14"), ["tracker.subpixel=false"], out_dir=tmp_path / "rp",
+                     write_log=False, figure=False).diff
+    assert diff["fields"]["points"]["ticks_differing"] > 0
+
+
+def test_many_gain_sets_over_one_log_equal_single_reruns_bit_for_bit(tiny_logs, tmp_path):
+    log = tiny_logs("eq14")
+    sets = [[], [FAST_K_A], ["tracker.subpixel=false"]]
+    recorded, t_s, joints, runs = reprocess_many(log, sets)
+    assert len(recorded) == len(t_s) == 61 and len(joints) == 6
+    for overrides, run in zip(sets, runs):
+        single = reprocess(log, overrides, out_dir=tmp_path / "one", write_log=False, figure=False)
+        assert run.error is None and len(run.steps) == len(single.steps)
+        for a, b in zip(run.steps, single.steps):
+            for name in STEP_FIELDS:
+                assert same_bits(getattr(a, name), getattr(b, name)), (overrides, a.step, name)
+
+
+def test_a_truncated_log_is_rerun_up_to_its_last_readable_tick_and_says_so(tiny_logs, tmp_path):
+    data = tiny_logs("eq14").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    readable = sum(1 for _ in read_ticks(cut))
+    assert 0 < readable < 61
+    diff = reprocess(cut, out_dir=tmp_path / "rp", write_log=False, figure=False).diff
+    assert diff["ticks"] == readable and diff["identical"]
+    assert "truncated" in diff["stopped"] and f"{readable} readable ticks of 61" in diff["stopped"]
+
+
+def test_a_file_that_is_not_a_log_is_a_log_error(tmp_path):
+    bogus = tmp_path / "notes.mcap"
+    bogus.write_text("hello")
+    with pytest.raises(LogError, match="not a log|not an MCAP file"):
+        reprocess(bogus, out_dir=tmp_path / "rp")
+
+
+def test_a_log_without_images_is_a_log_error(tiny_logs, tmp_path):
+    stripped = tmp_path / "no-images.mcap"
+    with open(tiny_logs("eq14"), "rb") as src, open(stripped, "wb") as dst:
+        source = make_reader(src)
+        writer = Writer(dst)
+        writer.start(profile="ros2")
+        for name, metadata in ((m.name, m.metadata) for m in source.iter_metadata()):
+            writer.add_metadata(name, metadata)
+        channels = {}
+        for schema, channel, message in source.iter_messages():
+            if channel.topic == "/camera/image":
+                continue
+            if channel.id not in channels:
+                sid = writer.register_schema(schema.name, schema.encoding, schema.data)
+                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, sid)
+            writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+        writer.finish()
+    with pytest.raises(LogError, match="/camera/image"):
+        reprocess(stripped, out_dir=tmp_path / "rp")
+
+
+def test_parameters_that_do_not_fit_the_recorded_points_are_rejected(tiny_logs, tmp_path):
+    J_x0 = [[1, 0, 0, 1, 0, 1]] * 10
+    with pytest.raises(AvsError, match="points|markers|J_x0"):
+        reprocess(tiny_logs("eq14"), ["tracker.n_markers=5", f"controller.J_x0={J_x0}", "estimator.rho_x=1.0"],
+                  out_dir=tmp_path / "rp")
+
+
+def test_an_override_the_recording_fixes_is_rejected(tiny_logs, tmp_path):
+    with pytest.raises(ScenarioError, match="camera is fixed by the recording"):
+        reprocess(tiny_logs("eq14"), ["camera.width_px=320"], out_dir=tmp_path / "rp")
+
+
+def test_a_rerun_log_cannot_be_rerun_as_if_it_were_recorded(tiny_logs, tmp_path):
+    result = reprocess(tiny_logs("eq14"), [FAST_K_A], out_dir=tmp_path / "rp", figure=False)
+    with pytest.raises(LogError, match="open-loop re-run"):
+        reprocess(result.log_path, out_dir=tmp_path / "again")
