@@ -1,20 +1,27 @@
 # Hosoda, Ishida & Asada, "Utilizing Affine Description for Adaptive Visual Servoing",
-# section 4: the paper's numbers, verbatim, and nothing else.
+# section 4: the nearest configuration to the paper's that passes every check in this plant.
 #
-# Ĵ_a(0), Ĵ_x(0), rho = 1, W = I, K_a and K_x are copied from section 4.2; the target path is
-# the paper's four phases. No damping of the null-space inverse and no rate limit (the paper
-# mentions neither). Units (the paper prints none): joint increments and φ in degrees, the
-# only convention under which its Ĵ(0) has the right order of magnitude for pixel features
-# (in radians the first commands are ~57x too large). See the README for what this run does.
+# Kept verbatim from section 4.2: Ĵ_a(0), Ĵ_x(0), rho = 1, W = I (the fixed-W estimator),
+# K_a = diag(0.03, 0.03, 0.8, 1.5), K_x = 0.001·I, the four target phases.
+# Differences from the paper (it mentions neither guard), each a documented option:
+#   - controller.null_damping: 5     damped {Ĵ_x N_a}⁺ in eq. (14); undamped, the two
+#                                    camera-tilt directions left after the affine task have
+#                                    tiny singular values and the inverse blows up
+#                                    (see hosoda1998_verbatim.yaml: the tracker is lost at 47 s)
+#   - controller.rate_limit: 0.25    deg per tick (7.6 deg/s), the whole command scaled down
+# Units (the paper prints none): joint increments and φ in degrees, the only convention under
+# which its Ĵ(0) has the right order of magnitude for pixel features (in radians Ĵ(0) is ~57x
+# too small and the first commands are violent).
+# Start pose and locked joint: S2 20°, E1 40°, W1 30° points the camera horizontally and keeps
+# off the wrist singularity W1 = 0; S3 is locked (the paper's Jacobians have 6 columns).
+# What it does, and why the rotation phase is the hard one: README, "Results".
 name: hosoda1998
-description: The paper's experiment with its printed numbers and no added guards.
+description: The paper's numbers plus a damped null-space inverse and a 0.25 deg/tick rate limit.
 seed: 0
 duration_s: 84.0
 period_s: 0.033
 units: {joint: deg, angle: deg}
 arm:
-  # S2 20°, E1 40°, W1 30° points the camera horizontally; W1 = 0 would put E2 and W2 on
-  # one axis (a wrist singularity). S3 is locked: the paper's Jacobians have 6 columns.
   start_deg: {S1: 0.0, S2: 20.0, S3: 0.0, E1: 40.0, E2: 0.0, W1: 30.0, W2: 0.0}
   locked_joint: S3
 camera: {width_px: 512, height_px: 512, fov_deg: 40.0}
@@ -46,4 +53,4 @@ controller:
   K_a: [0.03, 0.03, 0.8, 1.5]
   K_x: 0.001
   null_damping: 5.0
-  rate_limit: 0.3
+  rate_limit: 0.25

@@ -5,7 +5,7 @@
 # the paper's four phases. No damping of the null-space inverse and no rate limit (the paper
 # mentions neither). Units (the paper prints none): joint increments and φ in degrees, the
 # only convention under which its Ĵ(0) has the right order of magnitude for pixel features
-# (in radians the first commands are ~57x too large). See the README for what this run does.
+# (in radians Ĵ(0) is ~57x too small and the first commands are violent). See the README for what this run does.
 name: hosoda1998_verbatim
 description: The paper's experiment with its printed numbers and no added guards.
 seed: 0

@@ -138,7 +138,7 @@ def _import_rerun():  # noqa: ANN202 - the module
     try:
         import rerun
     except ImportError:
-        raise LogError("rerun recordings need rerun-sdk: pip install 'avs-cli[replay]'") from None
+        raise LogError("rerun recordings need rerun-sdk (a dependency of avs): pip install rerun-sdk") from None
     return rerun
 
 
