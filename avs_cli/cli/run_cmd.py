@@ -57,5 +57,7 @@ def run(
         out.print(summary_table(result.summary))
         verdict = "pass" if result.summary.get("paper_checks_pass") else "FAIL"
         out.print(f"paper checks: {verdict}    outputs: {out_dir}")
+    if result.summary.get("first_tracker_loss_s") is not None:
+        console.print(f"[yellow]the tracker lost a template at t = {result.summary['first_tracker_loss_s']:.2f} s[/]")
     if not result.summary.get("outcome", "").startswith("completed"):
         console.print(f"[yellow]run ended early: {result.summary.get('outcome')}[/]")

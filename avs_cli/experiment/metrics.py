@@ -116,6 +116,8 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
         checks_ok &= entry["back"]
         result_phases.append(entry)
     lost_any = bool(trace.lost.any())
+    lost_ticks = np.flatnonzero(trace.lost.any(axis=1)) if trace.lost.size else np.array([], int)
+    first_loss_s = float(t[lost_ticks[0]]) if lost_ticks.size else None
     growth = float(max(trace.J_a_norm.max() / trace.J_a_norm[0], trace.J_x_norm.max() / trace.J_x_norm[0]))
     diverging = growth > DIVERGENCE_GROWTH or not np.all(np.isfinite(trace.command))
     checks_ok &= (not lost_any) and (not diverging)
@@ -130,6 +132,7 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
         "joint_unit": scenario.units.joint,
         "phases": result_phases,
         "tracker_lost_any": lost_any,
+        "first_tracker_loss_s": first_loss_s,
         "estimate_growth": growth,
         "estimate_diverging": bool(diverging),
         "commands_clipped": int(trace.clipped.sum()),
