@@ -1,4 +1,5 @@
-"""Summary figures: affine.png (the paper's Figures 9-12 in one) and points.png."""
+"""Figures: affine.png (the paper's Figures 9-12 in one), points.png, and the overlays of
+``avs compare`` and ``avs reprocess``."""
 
 from __future__ import annotations
 
@@ -31,25 +32,46 @@ def _tolerance(scenario: Scenario, feature: int) -> float:
     return t.phi_deg if scenario.units.angle == "deg" else math.radians(t.phi_deg)
 
 
-def affine_figure(trace: Trace, scenario: Scenario, path: Path, title: str | None = None) -> Path:
-    angle = "deg" if scenario.units.angle == "deg" else "rad"
-    labels = ("$d_x$ [px]", "$d_y$ [px]", r"$\lambda$", rf"$\phi$ [{angle}]")
-    desired = (0.0, 0.0, 1.0, 0.0)
-    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True)
-    for i, ax in enumerate(axes):
-        _shade(ax, scenario)
-        ax.plot(trace.t_s, trace.affine[:, i], lw=1.2, color="C0")
-        ax.axhline(desired[i], color="k", lw=0.6, ls="--")
-        tol = _tolerance(scenario, i)
-        ax.axhspan(desired[i] - tol, desired[i] + tol, color="0.85", alpha=0.5, lw=0)
-        ax.set_ylabel(labels[i])
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time [s] (coloured: target motions; grey band: the 'back' tolerance)")
-    fig.suptitle(title or f"{scenario.name}: affine image features (cf. the paper's Figs. 9-12)")
+def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _affine_axes(traces: dict[str, Trace], scenario: Scenario, title: str) -> plt.Figure:
+    """d_x, d_y, λ, φ of one or more runs (label → trace), tolerance bands shaded grey."""
+    angle = "deg" if scenario.units.angle == "deg" else "rad"
+    labels = ("$d_x$ [px]", "$d_y$ [px]", r"$\lambda$", rf"$\phi$ [{angle}]")
+    desired = (0.0, 0.0, 1.0, 0.0)
+    single = len(traces) == 1
+    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True)
+    for i, ax in enumerate(axes):
+        _shade(ax, scenario)
+        tol = _tolerance(scenario, i)
+        ax.axhspan(desired[i] - tol, desired[i] + tol, color="0.85", alpha=0.5, lw=0)
+        for c, (label, trace) in enumerate(traces.items()):
+            if len(trace.t_s):
+                ax.plot(trace.t_s, trace.affine[:, i], lw=1.2 if single else 1.0, color=f"C{c % 10}", label=label)
+        ax.axhline(desired[i], color="k", lw=0.6, ls="--")
+        ax.set_ylabel(labels[i])
+        ax.grid(alpha=0.3)
+    if not single and traces:
+        axes[0].legend(fontsize=7, loc="upper right", ncol=2)
+    axes[-1].set_xlabel("time [s] (coloured: target motions; grey band: the 'back' tolerance)")
+    fig.suptitle(title)
+    return fig
+
+
+def affine_figure(trace: Trace, scenario: Scenario, path: Path, title: str | None = None) -> Path:
+    """affine.png: the paper's Figures 9-12 in one."""
+    title = title or f"{scenario.name}: affine image features (cf. the paper's Figs. 9-12)"
+    return _save(_affine_axes({scenario.name: trace}, scenario, title), path)
+
+
+def overlay_figure(traces: dict[str, Trace], scenario: Scenario, path: Path, title: str | None = None) -> Path:
+    """d_x, d_y, λ, φ of several runs (label → trace) on shared axes (avs compare)."""
+    return _save(_affine_axes(traces, scenario, title or f"{scenario.name}: affine features, all gain sets"), path)
 
 
 def points_figure(trace: Trace, scenario: Scenario, path: Path, title: str | None = None) -> Path:
@@ -65,72 +87,30 @@ def points_figure(trace: Trace, scenario: Scenario, path: Path, title: str | Non
     ax.grid(alpha=0.3)
     ax.legend(ncol=5, fontsize=8, loc="upper right")
     fig.suptitle(title or f"{scenario.name}: image-point error")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def command_diff_figure(t_s, recorded, counterfactual, joints, scenario: Scenario, path: Path,
-                        title: str | None = None) -> Path:
-    """Per joint: recorded vs counterfactual commands (K, n) over time (avs reprocess)."""
-    n = recorded.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(9, 1.5 * n + 1.2), sharex=True, squeeze=False)
-    for j, ax in enumerate(axes[:, 0]):
-        _shade(ax, scenario)
-        ax.plot(t_s, recorded[:, j], lw=1.2, color="k", label="recorded (sent)")
-        ax.plot(t_s, counterfactual[:, j], lw=1.0, color="C3", ls="--", label="counterfactual")
-        ax.set_ylabel(f"{joints[j] if j < len(joints) else j} [{scenario.units.joint}]")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8, loc="upper right", ncol=2)
-    axes[-1, 0].set_xlabel("time [s] (shaded: target motions)")
-    fig.suptitle(title or f"{scenario.name}: commands per tick, recorded vs counterfactual")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def overlay_figure(traces: dict[str, Trace], scenario: Scenario, path: Path, title: str | None = None) -> Path:
-    """d_x, d_y, λ, φ of several runs (label → trace) on shared axes (avs compare)."""
-    angle = "deg" if scenario.units.angle == "deg" else "rad"
-    labels = ("$d_x$ [px]", "$d_y$ [px]", r"$\lambda$", rf"$\phi$ [{angle}]")
-    desired = (0.0, 0.0, 1.0, 0.0)
-    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True)
-    for i, ax in enumerate(axes):
-        _shade(ax, scenario)
-        for c, (label, trace) in enumerate(traces.items()):
-            if len(trace.t_s):
-                ax.plot(trace.t_s, trace.affine[:, i], lw=1.0, color=f"C{c % 10}", label=label)
-        ax.axhline(desired[i], color="k", lw=0.6, ls="--")
-        ax.set_ylabel(labels[i])
-        ax.grid(alpha=0.3)
-    if traces:
-        axes[0].legend(fontsize=7, loc="upper right", ncol=2)
-    axes[-1].set_xlabel("time [s] (shaded: target motions)")
-    fig.suptitle(title or f"{scenario.name}: affine features, all gain sets")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def command_overlay_figure(t_s, recorded, counterfactual: dict, joints, scenario: Scenario, path: Path,
                            title: str | None = None) -> Path:
-    """Per joint: the recorded applied command and each gain set's counterfactual one (open loop)."""
+    """Per joint: the recorded applied command (K, n) and each counterfactual one (label →
+    (K', n)) over time; open loop (avs reprocess, avs compare --offline)."""
     n = recorded.shape[1]
     fig, axes = plt.subplots(n, 1, figsize=(9, 1.5 * n + 1.2), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         _shade(ax, scenario)
         ax.plot(t_s, recorded[:, j], lw=1.4, color="k", label="recorded (sent)")
         for c, (label, cmd) in enumerate(counterfactual.items()):
-            ax.plot(t_s[: len(cmd)], cmd[:, j], lw=0.9, color=f"C{c % 10}", label=label)
+            ax.plot(t_s[: len(cmd)], cmd[:, j], lw=0.9, color=f"C{(c + 3) % 10}", ls="--", label=label)
         ax.set_ylabel(f"{joints[j] if j < len(joints) else j} [{scenario.units.joint}]")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7, loc="upper right", ncol=3)
     axes[-1, 0].set_xlabel("time [s] (shaded: target motions)")
     fig.suptitle(title or f"{scenario.name}: applied commands per gain set (open loop)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
+
+
+def command_diff_figure(t_s, recorded, counterfactual, joints, scenario: Scenario, path: Path,
+                        title: str | None = None) -> Path:
+    """Per joint: recorded vs counterfactual commands (K, n) over time (avs reprocess)."""
+    title = title or f"{scenario.name}: commands per tick, recorded vs counterfactual"
+    return command_overlay_figure(t_s, recorded, {"counterfactual": counterfactual}, joints, scenario, path, title)
