@@ -83,7 +83,8 @@ def points_figure(trace: Trace, scenario: Scenario, path: Path, title: str | Non
     ax.set_xlabel("time [s] (shaded: target motions)")
     ax.set_ylabel(r"$\|x_i - x_{id}\|$ [px]")
     ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_ylim(bottom=0.0)
+    peak = float(trace.point_error_px.max()) if trace.point_error_px.size else 1.0
+    ax.set_ylim(0.0, 6.0 * max(peak, scenario.tolerances.points_px))  # headroom for the legend
     ax.grid(alpha=0.3)
     ax.legend(ncol=5, fontsize=8, loc="upper right")
     fig.suptitle(title or f"{scenario.name}: image-point error")
