@@ -9,7 +9,14 @@ from avs_cli.core.estimator import EstimatorConfig
 from avs_cli.core.features import FeatureConfig
 from avs_cli.core.step import ServoParams
 from avs_cli.core.tracker import TrackerConfig
-from avs_cli.experiment.scenario import Scenario
+from avs_cli.experiment.scenario import (
+    ControllerModel,
+    EstimatorModel,
+    FeaturesModel,
+    Scenario,
+    TrackerModel,
+    UnitsModel,
+)
 from avs_cli.sim.config import ArmConfig, CameraConfig, Motion, SimConfig, TargetConfig
 
 
@@ -55,14 +62,31 @@ def _rho(value: float | list[float]) -> float | tuple[float, ...]:
 
 
 def servo_params(s: Scenario) -> ServoParams:
-    c, e, t = s.controller, s.estimator, s.tracker
+    return servo_params_from(
+        s.controller, s.estimator, s.tracker, s.features, s.units, s.K_a_matrix(), s.K_x_matrix()
+    )
+
+
+def servo_params_from(
+    c: ControllerModel,
+    e: EstimatorModel,
+    t: TrackerModel,
+    f: FeaturesModel,
+    units: UnitsModel,
+    K_a: np.ndarray,
+    K_x: np.ndarray,
+    initial_points: np.ndarray | None = None,
+    points_desired: np.ndarray | None = None,
+) -> ServoParams:
+    """ServoParams from the validated YAML sections (a scenario's or a foreign setup's);
+    ``K_a`` (4, 4) and ``K_x`` (m, m) already expanded to matrices."""
     return ServoParams(
         J_a0=np.asarray(c.J_a0, float),
         J_x0=np.asarray(c.J_x0, float),
         controller=ControllerConfig(
             law=c.law,
-            K_a=s.K_a_matrix(),
-            K_x=s.K_x_matrix(),
+            K_a=K_a,
+            K_x=K_x,
             k_r=None if c.k_r is None else np.asarray(c.k_r, float),
             rcond=c.rcond,
             null_damping=c.null_damping,
@@ -71,7 +95,7 @@ def servo_params(s: Scenario) -> ServoParams:
         ),
         estimator_a=EstimatorConfig(kind=e.kind, rho=_rho(e.rho_a), W0=e.W0, min_command_norm=e.min_command_norm),
         estimator_x=EstimatorConfig(kind=e.kind, rho=_rho(e.rho_x), W0=e.W0, min_command_norm=e.min_command_norm),
-        features=FeatureConfig(origin=s.features.origin, angle_unit=s.units.angle),
+        features=FeatureConfig(origin=f.origin, angle_unit=units.angle),
         tracker=TrackerConfig(
             template_px=t.template_px,
             search_px=t.search_px,
@@ -81,7 +105,9 @@ def servo_params(s: Scenario) -> ServoParams:
             dark_threshold=t.dark_threshold,
             min_marker_area_px=t.min_marker_area_px,
         ),
-        joint_unit=s.units.joint,
+        joint_unit=units.joint,
+        initial_points=initial_points,
+        points_desired=points_desired,
     )
 
 
