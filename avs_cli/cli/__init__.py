@@ -17,11 +17,13 @@ app = typer.Typer(
     name="avs",
     help=(
         "Adaptive, uncalibrated visual servoing with affine image features "
-        "(Hosoda, Ishida & Asada): run scenarios in a pybullet eye-in-hand simulation, "
-        "log every tick as MCAP, summarise and benchmark."
+        "(Hosoda, Ishida & Asada): run scenarios closed loop in a pybullet eye-in-hand "
+        "simulation, log every tick (MCAP, ROS 2 bag, ROS 1 bag), inspect and replay logs, "
+        "re-run recorded images with changed gains, compare gain sets, benchmark."
     ),
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts use [units] and [defaults] literally
     add_completion=False,
 )
 
@@ -39,7 +41,7 @@ def _root(
     pass
 
 
-from avs_cli.cli import bench_cmd, compare_cmd, log_cmds, reprocess_cmd, run_cmd  # noqa: E402,F401  (registers the commands)
+from avs_cli.cli import bench_cmd, claims_cmd, compare_cmd, log_cmds, reprocess_cmd, run_cmd  # noqa: E402,F401  (registers the commands)
 
 
 def main() -> None:
