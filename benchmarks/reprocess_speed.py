@@ -3,7 +3,8 @@
 Run: python benchmarks/reprocess_speed.py [LOG]. Without LOG it first records the paper run
 (scenarios/hosoda1998.yaml, 84 s, 2545 ticks) into a temporary folder. Prints milliseconds per
 recorded frame (decoding included) for: decoding alone; one re-run through servo_step (no
-output log); the same writing reprocess.mcap; and reprocess_many over K = 1, 10, 100 gain sets
+output log); the same writing reprocess.mcap (the recorded messages copied, the re-run's
+steps on /reprocess/step) and diff.png; and reprocess_many over K = 1, 10, 100 gain sets
 (decoded and tracked once). Target: <= 0.66 ms per frame for one re-run (>= 50x real time at
 the paper's 33 ms period) on one core.
 """

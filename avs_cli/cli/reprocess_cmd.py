@@ -9,13 +9,15 @@ import typer
 
 from avs_cli.cli import app
 from avs_cli.cli.common import console, expected_errors, out, progress_bar
+from avs_cli.errors import ScenarioError
+from avs_cli.experiment.foreign import reprocess_foreign
 from avs_cli.experiment.reprocess import recorded_scenario, reprocess
 
 
 @app.command("reprocess")
 @expected_errors
 def reprocess_command(
-    log: Annotated[Path, typer.Argument(help="A log written by avs run (log.mcap).")],
+    log: Annotated[Path, typer.Argument(help="A log written by avs run (log.mcap), or with --image-topic a ROS 1/ROS 2 bag or MCAP avs did not write.")],
     set_: Annotated[
         list[str] | None,
         typer.Option("--set", "-s", metavar="KEY.PATH=VALUE",
@@ -25,14 +27,29 @@ def reprocess_command(
     out_dir: Annotated[
         Path | None, typer.Option("--out", "-o", help="Output folder [default: next to LOG, reprocess-<hash>].")
     ] = None,
-    no_log: Annotated[bool, typer.Option("--no-log", help="Skip reprocess.mcap (diff.json and diff.png only).")] = False,
+    no_log: Annotated[bool, typer.Option("--no-log", help="Skip the reprocess log (diff.json and diff.png only).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
+    image_topic: Annotated[
+        str | None, typer.Option("--image-topic", help="A bag avs did not write: its sensor_msgs/Image topic "
+                                                       "(mono8, rgb8, bgr8). Needs --joint-topic and --setup.")
+    ] = None,
+    joint_topic: Annotated[
+        str | None, typer.Option("--joint-topic", help="With --image-topic: its sensor_msgs/JointState topic.")
+    ] = None,
+    setup: Annotated[
+        Path | None, typer.Option("--setup", help="With --image-topic: joints, Ĵ(0), gains and points (YAML).")
+    ] = None,
 ) -> None:
     """Re-run the recorded images through the same servo step with changed parameters, OPEN
     LOOP: the estimator is fed the recorded applied commands; the new commands are
     counterfactual (what these parameters would have commanded at each recorded view).
-    Writes reprocess.mcap, scenario.yaml, diff.json and diff.png."""
+    Writes a log in LOG's format (reprocess.mcap, reprocess_rosbag2/ or reprocess.bag: the
+    recorded ticks unchanged plus the re-run's steps on /reprocess/step), scenario.yaml,
+    diff.json and diff.png."""
     overrides = set_ or []
+    if image_topic is not None or joint_topic is not None or setup is not None:
+        _foreign(log, image_topic, joint_topic, setup, overrides, out_dir, no_log, quiet)
+        return
     _, recorded = recorded_scenario(log)
     with progress_bar(f"avs reprocess {log.name}", recorded.n_ticks, enabled=not quiet) as progress:
         result = reprocess(log, overrides, out_dir=out_dir, progress=progress, write_log=not no_log)
@@ -48,6 +65,28 @@ def reprocess_command(
         peak = diff["command_applied"]["whole_run"]["peak"]
         out.print("  counterfactual - recorded applied command, peak per joint "
                   f"({diff['joint_unit']} per tick): " + ", ".join(f"{j} {v:.3g}" for j, v in peak.items()))
+        out.print(f"outputs: {result.out_dir}")
+    if diff["stopped"]:
+        console.print(f"[yellow]{diff['stopped']}[/]")
+
+
+def _foreign(bag: Path, image_topic: str | None, joint_topic: str | None, setup: Path | None,
+             overrides: list[str], out_dir: Path | None, no_log: bool, quiet: bool) -> None:
+    """A bag avs did not write (ROS 1, ROS 2 or plain MCAP), open loop over its images."""
+    if image_topic is None or joint_topic is None or setup is None:
+        raise ScenarioError("a foreign bag needs all three of --image-topic, --joint-topic and --setup")
+    with progress_bar(f"avs reprocess {bag.name}", 0, enabled=not quiet, unit="images") as progress:
+        result = reprocess_foreign(bag, image_topic, joint_topic, setup, overrides, out_dir=out_dir,
+                                   progress=progress, write_log=not no_log)
+    diff = result.diff
+    if not quiet:
+        out.print(f"open loop re-run of {bag.name} ({image_topic}, {joint_topic}): {diff['ticks']} images, "
+                  f"{diff['ticks_tracker_lost']} with a template lost, {diff['ticks_rate_limited']} rate-limited")
+        for key, text in (("recorded_motion", "recorded joint increments"),
+                          ("command_applied", "counterfactual - recorded increment")):
+            peak = diff[key]["peak"]
+            out.print(f"  {text}, peak per joint ({diff['joint_unit']} per tick): "
+                      + ", ".join(f"{j} {'-' if v is None else f'{v:.3g}'}" for j, v in peak.items()))
         out.print(f"outputs: {result.out_dir}")
     if diff["stopped"]:
         console.print(f"[yellow]{diff['stopped']}[/]")

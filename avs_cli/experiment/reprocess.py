@@ -14,10 +14,15 @@ What each result depends on (written into ``diff.json`` as ``depends_on``):
   ``estimator_skipped`` — the estimate along the recorded path, not a counterfactual one;
 - counterfactual: ``command``, ``command_applied``.
 
-Outputs in the output folder: ``reprocess.mcap`` (an avs log like the recorded one, the
-recorded image, joints and truth per tick, its ``/avs/step`` the re-run's step; its metadata
-says ``reprocess_of`` and ``reprocess_mode``), ``scenario.yaml`` (the re-run's resolved
-scenario), ``diff.json`` and ``diff.png`` (recorded vs counterfactual applied commands).
+Outputs in the output folder: a new log in the format of the recorded one (``reprocess.mcap``,
+``reprocess_rosbag2/`` with the recorded bag's storage, or ``reprocess.bag``) holding every
+recorded tick unchanged (its messages' bytes copied, ``/avs/step`` the recorded step) plus the
+re-run's step at each tick's stamp on ``/reprocess/step`` (:data:`REPROCESS_STEP_TOPIC`; read it
+with :func:`avs_cli.logio.reader.read_steps`); its ``/avs/scenario`` is the re-run's resolved
+scenario and, where the format has metadata (MCAP, ROS 2 bag), ``reprocess_of``,
+``reprocess_mode`` and ``reprocess_overrides`` say what it is. Also ``scenario.yaml`` (the
+re-run's resolved scenario), ``diff.json`` and ``diff.png`` (recorded vs counterfactual applied
+commands).
 
 Only servo parameters can change offline (``OFFLINE_SECTIONS``): the camera, arm, target,
 timing and units are fixed by the recording.
@@ -37,7 +42,7 @@ import hashlib
 import json
 from collections.abc import Callable, Iterable, Sequence
 from contextlib import nullcontext
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -65,8 +70,8 @@ from avs_cli.experiment.scenario import (
     scenario_from_mapping,
 )
 from avs_cli.logio import reader
-from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.records import Tick
+from avs_cli.logio.sinks import LogFormat, open_sink
 
 #: Top-level scenario sections an offline re-run may change; the rest is fixed by the recording.
 OFFLINE_SECTIONS = ("controller", "estimator", "tracker", "features", "tolerances")
@@ -74,6 +79,14 @@ OFFLINE_SECTIONS = ("controller", "estimator", "tracker", "features", "tolerance
 REPROCESS_OF_KEY = "reprocess_of"
 REPROCESS_MODE_KEY = "reprocess_mode"
 REPROCESS_OVERRIDES_KEY = "reprocess_overrides"
+#: The topic of the re-run's steps, next to the recorded /avs/step in a reprocess log.
+REPROCESS_STEP_TOPIC = "/reprocess/step"
+#: Recorded log's format → the reprocess log's name in the output folder (same format).
+REPROCESS_LOG_NAMES: dict[str, str] = {
+    "mcap": "reprocess.mcap",
+    "rosbag2": "reprocess_rosbag2",
+    "rosbag1": "reprocess.bag",
+}
 OPEN_LOOP = (
     "open loop: recorded images, estimator fed the recorded applied commands; "
     "command and command_applied are counterfactual (never sent to the robot)"
@@ -129,13 +142,26 @@ def scenario_with_overrides(yaml_text: str, overrides: Iterable[str], source: st
 def _check_not_a_reprocess_log(log: Path) -> None:
     try:
         metadata = reader.read_metadata(log)
+        # ROS 1 bags have no metadata record: their re-run topic tells
+        rerun = REPROCESS_OF_KEY in metadata or (
+            reader.log_format(log) == "rosbag1"
+            and reader.summarize(log).count(REPROCESS_STEP_TOPIC) > 0
+        )
     except LogError:
         return  # not every log has our metadata record; read_ticks judges the rest
-    if REPROCESS_OF_KEY in metadata:
+    if rerun:
+        source = metadata.get(REPROCESS_OF_KEY, "a recorded log")
         raise LogError(
-            f"{log} is itself an open-loop re-run of {metadata[REPROCESS_OF_KEY]}: its applied "
+            f"{log} is itself an open-loop re-run of {source}: its applied "
             "commands were never sent; reprocess the recorded log instead"
         )
+
+
+def _reprocess_log_format(log: Path) -> tuple[LogFormat, str]:
+    """The recorded log's format and, for a ROS 2 bag, its storage ("mcap" or "sqlite3")."""
+    fmt = reader.log_format(log)
+    storage = "sqlite3" if fmt == "rosbag2" and any(Path(log).glob("*.db3")) else "mcap"
+    return fmt, storage
 
 
 def _is_truncated(log: Path) -> bool:
@@ -260,7 +286,9 @@ def reprocess(
 ) -> ReprocessResult:
     """Re-run the recorded images of ``log`` through ``servo_step`` with ``overrides``.
 
-    Writes reprocess.mcap (unless ``write_log`` is False), scenario.yaml, diff.json, diff.png.
+    Writes the reprocess log (unless ``write_log`` is False: the recorded ticks unchanged plus
+    ``/reprocess/step``, in the recorded log's format, see the module docstring), scenario.yaml,
+    diff.json, diff.png.
     """
     log = Path(log)
     _check_not_a_reprocess_log(log)
@@ -271,7 +299,8 @@ def reprocess(
     out_dir.mkdir(parents=True, exist_ok=True)
     yaml_text = resolved_yaml(scenario)
     (out_dir / "scenario.yaml").write_text(yaml_text)
-    log_path = out_dir / "reprocess.mcap" if write_log else None
+    fmt, storage = _reprocess_log_format(log)
+    log_path = out_dir / REPROCESS_LOG_NAMES[fmt] if write_log else None
     metadata = {
         "scenario_yaml": yaml_text,
         "avs_version": __version__,
@@ -286,11 +315,12 @@ def reprocess(
     joints: tuple[str, ...] = ()
     stopped: str | None = None
     n_expected = rec_scenario.n_ticks
-    sink = McapSink(log_path, metadata) if log_path is not None else None
+    sink = open_sink(fmt, log_path, metadata, storage) if log_path is not None else None
     with sink if sink is not None else nullcontext():
         state: ServoState | None = None
         applied_prev: np.ndarray | None = None
-        for k, tick in enumerate(reader.read_ticks(log)):
+        for k, recorded_tick in enumerate(reader.read_recorded_ticks(log)):
+            tick = recorded_tick.tick
             if tick.servo.step != k:
                 raise LogError(f"{log}: tick {k} holds servo step {tick.servo.step}; the log has a gap")
             if state is None:
@@ -307,7 +337,9 @@ def reprocess(
             stamps.append(tick.stamp_ns)
             applied_prev = tick.servo.command_applied
             if sink is not None:
-                sink.write(replace(tick, servo=step))
+                # the recorded messages' bytes as they are: no re-encoding, nothing changed
+                sink.write_recorded(recorded_tick.messages)
+                sink.write_step(REPROCESS_STEP_TOPIC, tick, step)
             if progress is not None:
                 progress(k + 1, n_expected)
     if not steps:

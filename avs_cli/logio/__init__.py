@@ -6,7 +6,12 @@ Write::
         for tick in ticks:
             sink.write(tick)
 
-Read: ``read_ticks(path)``, ``read_metadata(path)``, ``read_scenario_yaml(path)``,
+A sink also takes extra ServoStep topics (``sink.write_step("/reprocess/step", tick, step)``)
+and messages copied byte for byte from a log of the same serialization
+(``sink.write_recorded(recorded.messages)``).
+
+Read: ``read_ticks(path)``, ``read_recorded_ticks(path)`` (ticks with their raw messages),
+``read_steps(path, topic)``, ``read_metadata(path)``, ``read_scenario_yaml(path)``,
 ``summarize(path)``, ``is_truncated(path)``. Topics and message types: :mod:`.convert`;
 message definitions: :mod:`.msgs`. Imports nothing of ours but ``core.records`` and ``errors``.
 """
@@ -14,10 +19,13 @@ message definitions: :mod:`.msgs`. Imports nothing of ours but ``core.records`` 
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.reader import (
     LogSummary,
+    RecordedTick,
     TopicSummary,
     is_truncated,
     read_metadata,
+    read_recorded_ticks,
     read_scenario_yaml,
+    read_steps,
     read_ticks,
     summarize,
 )
@@ -29,12 +37,15 @@ __all__ = [
     "LogSink",
     "LogSummary",
     "McapSink",
+    "RecordedTick",
     "Tick",
     "TopicSummary",
     "TruthStep",
     "is_truncated",
     "read_metadata",
+    "read_recorded_ticks",
     "read_scenario_yaml",
+    "read_steps",
     "read_ticks",
     "summarize",
 ]

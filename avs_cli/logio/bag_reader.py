@@ -16,14 +16,19 @@ from typing import Any, Final
 import yaml
 from rosbags.highlevel import AnyReader
 
+from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
+    TICK_TOPICS,
     TOPIC_SCENARIO,
     TOPICS,
+    Serialized,
+    servo_step_from_message,
     tick_from_messages,
     typestore,
 )
+from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
 
 #: The file that makes a directory a ROS 2 bag.
@@ -54,10 +59,11 @@ def _deserialize(reader: AnyReader, path: Path, data: bytes, topic: str, msgtype
         raise LogError(f"{path}: cannot decode a {msgtype} message on {topic}: {error}") from error
 
 
-def read_bag_ticks(path: Path) -> Iterator[Tick]:
-    """Every whole tick of the bag, in time order (see :func:`avs_cli.logio.reader.read_ticks`)."""
+def read_bag_ticks(path: Path) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
+    """Every whole tick of the bag, in time order, with its messages as the bag holds them
+    (see :func:`avs_cli.logio.reader.read_recorded_ticks`)."""
     with open_bag(path) as reader:
-        connections = [c for c in reader.connections if c.topic in REQUIRED_TICK_TOPICS]
+        connections = [c for c in reader.connections if c.topic in TICK_TOPICS]
         for connection in connections:
             expected = TOPICS[connection.topic]
             if connection.msgtype != expected:
@@ -66,18 +72,37 @@ def read_bag_ticks(path: Path) -> Iterator[Tick]:
                     f" expected {expected}"
                 )
         pending: dict[int, dict[str, Any]] = {}
+        raw: dict[int, list[Serialized]] = {}
         for connection, stamp_ns, data in reader.messages(connections=connections):
+            topic = connection.topic
+            raw.setdefault(stamp_ns, []).append(Serialized(topic, connection.msgtype, data, stamp_ns))
+            if topic not in REQUIRED_TICK_TOPICS:
+                continue
             parts = pending.setdefault(stamp_ns, {})
-            parts[connection.topic] = _deserialize(
-                reader, path, data, connection.topic, connection.msgtype
-            )
+            parts[topic] = _deserialize(reader, path, data, topic, connection.msgtype)
             if len(parts) == len(REQUIRED_TICK_TOPICS):
                 del pending[stamp_ns]
-                yield tick_from_messages(stamp_ns, parts)
+                yield tick_from_messages(stamp_ns, parts), tuple(raw.pop(stamp_ns))
         if pending:
             stamp, parts = next(iter(pending.items()))
             missing = ", ".join(sorted(REQUIRED_TICK_TOPICS - parts.keys()))
             raise LogError(f"{path}: the tick at {stamp} ns lacks {missing}")
+
+
+def read_bag_steps(path: Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
+    """(stamp [ns], step) of every ServoStep on ``topic`` (see :func:`avs_cli.logio.reader.read_steps`)."""
+    with open_bag(path) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        for connection in connections:
+            if connection.msgtype != SERVO_STEP_TYPE:
+                raise LogError(
+                    f"{path}: topic {topic} has type {connection.msgtype!r}, expected {SERVO_STEP_TYPE}"
+                )
+        if not connections:
+            return  # AnyReader.messages reads every topic when given none
+        for connection, stamp_ns, data in reader.messages(connections=connections):
+            decoded = _deserialize(reader, path, data, topic, connection.msgtype)
+            yield stamp_ns, servo_step_from_message(decoded)
 
 
 def read_bag_scenario_yaml(path: Path) -> str:

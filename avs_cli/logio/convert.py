@@ -21,6 +21,7 @@ mono8 image in ~10 µs, so no hand-written CDR is needed; a test checks its byte
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
@@ -147,6 +148,16 @@ def serialize_tick(tick: Tick) -> list[Serialized]:
     ]
 
 
+def serialize_step(topic: str, tick: Tick, step: ServoStep) -> Serialized:
+    """``step`` as an avs_msgs/msg/ServoStep (CDR) on ``topic``, with ``tick``'s stamp, joint
+    names and units: how a re-run's steps go next to the recorded ``/avs/step``."""
+    store = typestore()
+    message = servo_step_message(dataclasses.replace(tick, servo=step), store)
+    return Serialized(
+        topic, msgs.SERVO_STEP_TYPE, store.serialize_cdr(message, msgs.SERVO_STEP_TYPE), tick.stamp_ns
+    )
+
+
 def tick_messages(
     tick: Tick, store: Typestore, seq: int | None = None
 ) -> list[tuple[str, str, object]]:
@@ -192,6 +203,29 @@ def tick_messages(
         ]
     )
 
+    step_msg = servo_step_message(tick, store, seq)
+
+    truth = tick.truth
+    truth_msg = types[msgs.TRUTH_STEP_TYPE](
+        header=header(CAMERA_FRAME),
+        step=truth.step,
+        points_true=_flat(truth.points_true),
+        j_a_true=_flat(truth.J_a_true),
+        j_x_true=_flat(truth.J_x_true),
+        w_t_c=_flat(w_T_c),
+        w_t_t=_flat(w_T_t),
+    )
+
+    messages = (image_msg, joint_msg, tf_msg, step_msg, truth_msg)
+    return [
+        (topic, msgtype, message)
+        for (topic, msgtype), message in zip(TICK_TOPICS.items(), messages, strict=True)
+    ]
+
+
+def servo_step_message(tick: Tick, store: Typestore, seq: int | None = None) -> object:
+    """The avs_msgs/msg/ServoStep message object of ``tick.servo`` (see :func:`tick_messages`)."""
+    types = store.types
     servo = tick.servo
     n_joints = len(tick.controlled_joints)
     J_a_hat = np.asarray(servo.J_a_hat, dtype=np.float64)
@@ -206,7 +240,7 @@ def tick_messages(
                 f" got shape {matrix.shape}"
             )
     step_msg = types[msgs.SERVO_STEP_TYPE](
-        header=header(CAMERA_FRAME),
+        header=_header(store, tick.stamp_ns, CAMERA_FRAME, seq),
         step=servo.step,
         joint_names=list(tick.controlled_joints),
         joint_unit=tick.joint_unit,
@@ -226,23 +260,7 @@ def tick_messages(
         tracker_lost=_flat(servo.tracker_lost, np.bool_),
         estimator_skipped=bool(servo.estimator_skipped),
     )
-
-    truth = tick.truth
-    truth_msg = types[msgs.TRUTH_STEP_TYPE](
-        header=header(CAMERA_FRAME),
-        step=truth.step,
-        points_true=_flat(truth.points_true),
-        j_a_true=_flat(truth.J_a_true),
-        j_x_true=_flat(truth.J_x_true),
-        w_t_c=_flat(w_T_c),
-        w_t_t=_flat(w_T_t),
-    )
-
-    messages = (image_msg, joint_msg, tf_msg, step_msg, truth_msg)
-    return [
-        (topic, msgtype, message)
-        for (topic, msgtype), message in zip(TICK_TOPICS.items(), messages, strict=True)
-    ]
+    return step_msg
 
 
 def _transform(
@@ -292,23 +310,9 @@ def tick_from_messages(stamp_ns: int, decoded: Mapping[str, Any]) -> Tick:
         raise LogError(
             f"servo step {step_msg.step} and truth step {truth_msg.step} share stamp {stamp_ns} ns"
         )
+    servo = servo_step_from_message(step_msg)
+    n_joints = len(step_msg.joint_names)
     s = step_msg
-    n_joints = len(s.joint_names)
-    servo = ServoStep(
-        step=int(s.step),
-        points=_reshape("points", s.points, 2),
-        points_desired=_reshape("points_desired", s.points_desired, 2),
-        affine=s.affine,
-        affine_desired=s.affine_desired,
-        affine_valid=bool(s.affine_valid),
-        J_a_hat=_reshape("j_a_hat", s.j_a_hat, n_joints),
-        J_x_hat=_reshape("j_x_hat", s.j_x_hat, n_joints),
-        command=s.command,
-        command_applied=s.command_applied,
-        tracker_scores=s.tracker_scores,
-        tracker_lost=s.tracker_lost,
-        estimator_skipped=bool(s.estimator_skipped),
-    )
     t = truth_msg
     truth = TruthStep(
         step=int(t.step),
@@ -331,4 +335,25 @@ def tick_from_messages(stamp_ns: int, decoded: Mapping[str, Any]) -> Tick:
         controlled_joints=tuple(s.joint_names),
         joint_unit=s.joint_unit,
         angle_unit=s.angle_unit,
+    )
+
+
+def servo_step_from_message(message: Any) -> ServoStep:
+    """The ServoStep record of a decoded avs_msgs/msg/ServoStep message (arrays are views)."""
+    s = message
+    n_joints = len(s.joint_names)
+    return ServoStep(
+        step=int(s.step),
+        points=_reshape("points", s.points, 2),
+        points_desired=_reshape("points_desired", s.points_desired, 2),
+        affine=s.affine,
+        affine_desired=s.affine_desired,
+        affine_valid=bool(s.affine_valid),
+        J_a_hat=_reshape("j_a_hat", s.j_a_hat, n_joints),
+        J_x_hat=_reshape("j_x_hat", s.j_x_hat, n_joints),
+        command=s.command,
+        command_applied=s.command_applied,
+        tracker_scores=s.tracker_scores,
+        tracker_lost=s.tracker_lost,
+        estimator_skipped=bool(s.estimator_skipped),
     )

@@ -1,24 +1,35 @@
 """The MCAP log sink: one ROS 2 (CDR) MCAP file per run, readable by Foxglove and ROS tools.
 
 Layout: header (profile ``ros2``), the metadata record ``avs`` (uncompressed, right after the
-header, so even a file killed in its first second carries it), then zstd chunks holding the
-schemas, channels, ``/avs/scenario`` and every tick's messages, then the summary and footer.
-Topics and types: see :mod:`avs_cli.logio.convert`.
+header, so even a file killed in its first second carries it), then zstd chunks (level 1,
+:mod:`.mcap_writer`) holding the schemas, channels, ``/avs/scenario`` and every tick's
+messages, then the summary and footer. Topics and types: see :mod:`avs_cli.logio.convert`.
+Besides whole ticks a sink takes extra ServoStep topics (:meth:`McapSink.write_step`) and
+messages copied byte for byte from another log (:meth:`McapSink.write_recorded`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Final
 
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
-from mcap.writer import CompressionType, Writer
 
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.convert import TOPICS, Serialized, serialize_scenario, serialize_tick, typestore
+from avs_cli.core.records import ServoStep
+from avs_cli.logio.convert import (
+    TOPIC_SCENARIO,
+    TOPICS,
+    Serialized,
+    serialize_scenario,
+    serialize_step,
+    serialize_tick,
+    typestore,
+)
+from avs_cli.logio.mcap_writer import ChunkedMcapWriter
 from avs_cli.logio.records import Tick
 
 #: Name of the MCAP metadata record with the run's key/value metadata.
@@ -47,8 +58,9 @@ class McapSink:
         self._path = Path(path)
         self._metadata = dict(metadata)
         self._stream: IO[bytes] | None = None
-        self._writer: Writer | None = None
+        self._writer: ChunkedMcapWriter | None = None
         self._channel_ids: dict[str, int] = {}
+        self._schema_ids: dict[str, int] = {}
         self._scenario_written = False
         self._sequence = 0
 
@@ -68,38 +80,53 @@ class McapSink:
         except OSError as error:
             raise LogError(f"cannot create log {self._path}: {error.strerror}") from error
         try:
-            writer = Writer(
-                self._stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD
-            )
+            writer = ChunkedMcapWriter(self._stream, chunk_size=CHUNK_SIZE_BYTES)
             writer.start(profile=Profile.ROS2)
             writer.add_metadata(METADATA_NAME, self._metadata)
+            self._writer = writer
             for topic, msgtype in TOPICS.items():
-                schema_id = writer.register_schema(
-                    msgtype, SchemaEncoding.ROS2, msgs.SCHEMAS[msgtype].encode()
-                )
-                self._channel_ids[topic] = writer.register_channel(
-                    topic, MessageEncoding.CDR, schema_id
-                )
+                self._channel(topic, msgtype)
             self._stream.flush()
         except OSError as error:
             self._stream.close()
             self._stream = None
+            self._writer = None
             raise LogError(f"cannot write log {self._path}: {error.strerror}") from error
-        self._writer = writer
         return self
 
     def write(self, tick: Tick) -> None:
         """Append one tick: image, joint states, TF, servo step and truth, all at its stamp."""
-        if self._writer is None or self._stream is None:
-            raise LogError(f"McapSink.write called outside the sink's with block ({self._path})")
+        self._check_open("write")
         messages = serialize_tick(tick)
         if not self._scenario_written:
             self._write_scenario(tick.stamp_ns)
         for message in messages:
             self._add(message)
         self._sequence += 1
-        # Push any completed chunk to the OS, so a SIGKILL cannot take it with the process.
-        self._stream.flush()
+
+    def write_step(self, topic: str, tick: Tick, step: ServoStep) -> None:
+        """Append ``step`` as a ServoStep on the extra topic ``topic`` (e.g. ``/reprocess/step``),
+        stamped ``tick.stamp_ns``, with the tick's joint names and units."""
+        self._check_open("write_step")
+        message = serialize_step(topic, tick, step)
+        if not self._scenario_written:
+            self._write_scenario(tick.stamp_ns)
+        self._add(message)
+
+    def write_recorded(self, messages: Iterable[Serialized]) -> None:
+        """Append messages read from another log, their bytes copied as they are (no re-encoding).
+
+        They must be CDR (read from an MCAP log or a ROS 2 bag); ``/avs/scenario`` messages
+        are skipped (this log has its own, from its metadata).
+        """
+        self._check_open("write_recorded")
+        for message in messages:
+            if message.topic == TOPIC_SCENARIO:
+                continue
+            if not self._scenario_written:
+                self._write_scenario(message.stamp_ns)
+            self._add(message)
+        self._sequence += 1
 
     def __exit__(
         self,
@@ -125,15 +152,33 @@ class McapSink:
         self._scenario_written = True
         self._add(serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns))
 
+    def _check_open(self, method: str) -> None:
+        if self._writer is None or self._stream is None:
+            raise LogError(f"McapSink.{method} called outside the sink's with block ({self._path})")
+
+    def _channel(self, topic: str, msgtype: str) -> int:
+        """The channel id of ``topic``, registering it (and its schema) on first use."""
+        assert self._writer is not None
+        if topic not in self._channel_ids:
+            if msgtype not in msgs.SCHEMAS:
+                raise LogError(f"{self._path}: no message definition for {msgtype} ({topic})")
+            if msgtype not in self._schema_ids:
+                self._schema_ids[msgtype] = self._writer.register_schema(
+                    msgtype, SchemaEncoding.ROS2, msgs.SCHEMAS[msgtype].encode()
+                )
+            self._channel_ids[topic] = self._writer.register_channel(
+                topic, MessageEncoding.CDR, self._schema_ids[msgtype]
+            )
+        return self._channel_ids[topic]
+
     def _add(self, message: Serialized) -> None:
         assert self._writer is not None
         try:
             self._writer.add_message(
-                channel_id=self._channel_ids[message.topic],
+                channel_id=self._channel(message.topic, message.msgtype),
                 log_time=message.stamp_ns,
                 publish_time=message.stamp_ns,
-                # A memoryview is fine here (it is only written), and saves copying the image.
-                data=message.data,  # type: ignore[arg-type]
+                data=message.data,
                 sequence=self._sequence,
             )
         except OSError as error:

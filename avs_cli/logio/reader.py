@@ -25,23 +25,29 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Final, Literal
 
+import lz4.frame
+import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import breakup_chunk
 
 from avs_cli.errors import LogError
 from avs_cli.logio import bag_reader
+from avs_cli.core.records import ServoStep
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
+    TICK_TOPICS,
     TOPIC_SCENARIO,
     TOPICS,
+    Serialized,
     deserialize,
+    servo_step_from_message,
     tick_from_messages,
 )
 from avs_cli.logio.mcap_sink import METADATA_NAME, SCENARIO_YAML_KEY
+from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
 
 MAGIC: Final = b"\x89MCAP0\r\n"
@@ -144,14 +150,14 @@ class _RecordScan:
             if (opcode == Opcode.CHUNK and not open_chunks) or opcode not in _PARSED:
                 f.seek(length, io.SEEK_CUR)
                 continue
-            body = ReadDataStream(io.BytesIO(f.read(length)))
+            body = f.read(length)
             try:
                 if opcode == Opcode.CHUNK:
-                    records = breakup_chunk(Chunk.read(body))
+                    records = _chunk_records(body)
                 elif opcode == Opcode.MESSAGE:
-                    records = [Message.read(body, length)]
+                    records = [_message(memoryview(body), 0, length)]
                 else:
-                    records = [_PARSED[opcode].read(body)]  # type: ignore[attr-defined]
+                    records = [_parse(opcode, body)]
             except (McapError, ValueError, struct.error) as error:  # zstd errors are ValueErrors
                 raise LogError(
                     f"{self.path}: corrupt {Opcode(opcode).name} record ending at byte"
@@ -185,6 +191,75 @@ _PARSED: Final[dict[int, type]] = {
     Opcode.CHANNEL: Channel,
     Opcode.METADATA: Metadata,
 }
+#: Chunk record body up to its compression string: message_start_time u64, message_end_time
+#: u64, uncompressed_size u64, uncompressed_crc u32, length of the compression string u32.
+_CHUNK_HEAD: Final = struct.Struct("<QQQII")
+_RECORDS_LENGTH: Final = struct.Struct("<Q")
+#: Message record body before its data: channel_id u16, sequence u32, log_time u64,
+#: publish_time u64.
+_MESSAGE_HEAD: Final = struct.Struct("<HIQQ")
+#: Messages at least this long [bytes] (images) are returned as views on their decompressed
+#: chunk; shorter ones are copied, so a kept step record doesn't keep its whole chunk alive.
+_VIEW_MIN_BYTES: Final = 64 * 1024
+_ZSTD: Final = zstandard.ZstdDecompressor()
+
+
+def _parse(opcode: int, body: bytes | memoryview) -> object:
+    return _PARSED[opcode].read(ReadDataStream(io.BytesIO(body)))  # type: ignore[attr-defined]
+
+
+def _message(view: memoryview, start: int, length: int) -> Message:
+    """The Message record whose body is ``view[start : start + length]``."""
+    channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(view, start)
+    data = view[start + _MESSAGE_HEAD.size : start + length]
+    return Message(
+        channel_id=channel_id,
+        log_time=log_time,
+        data=data if len(data) >= _VIEW_MIN_BYTES else bytes(data),  # type: ignore[arg-type]
+        publish_time=publish_time,
+        sequence=sequence,
+    )
+
+
+def _chunk_records(body: bytes) -> list[object]:
+    """The schema, channel and message records of a chunk record's body, decompressed once.
+
+    Done here rather than by ``mcap``'s ``breakup_chunk``, which copies every message's bytes
+    through a BytesIO (a 512x512 image: ~25 % of the read time).
+    """
+    _, _, uncompressed_size, _, compression_length = _CHUNK_HEAD.unpack_from(body, 0)
+    position = _CHUNK_HEAD.size
+    compression = body[position : position + compression_length].decode()
+    position += compression_length
+    (records_length,) = _RECORDS_LENGTH.unpack_from(body, position)
+    position += _RECORDS_LENGTH.size
+    compressed = memoryview(body)[position : position + records_length]
+    if len(compressed) != records_length:
+        raise ValueError(f"chunk holds {len(compressed)} of its {records_length} record bytes")
+    if compression == "zstd":
+        data = _ZSTD.decompress(compressed, max_output_size=uncompressed_size)
+    elif compression == "lz4":
+        data = lz4.frame.decompress(compressed)
+    elif compression == "":
+        data = compressed
+    else:
+        raise ValueError(f"unsupported chunk compression {compression!r}")
+    if len(data) != uncompressed_size:
+        raise ValueError(f"chunk decompresses to {len(data)} bytes, not {uncompressed_size}")
+    view = memoryview(data)
+    records: list[object] = []
+    position = 0
+    while position < len(view):
+        opcode, length = _PREFIX.unpack_from(view, position)
+        position += _PREFIX.size
+        if position + length > len(view):
+            raise ValueError("a record runs past the end of its chunk")
+        if opcode == Opcode.MESSAGE:
+            records.append(_message(view, position, length))
+        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+            records.append(_parse(opcode, view[position : position + length]))
+        position += length
+    return records
 
 
 def log_format(path: str | Path) -> LogFormat:
@@ -243,6 +318,16 @@ def is_truncated(path: str | Path) -> bool:
         return not scan.has_footer()
 
 
+@dataclass(frozen=True)
+class RecordedTick:
+    """A tick read back, with the log's own messages at its stamp on the tick topics
+    (``/tf`` included), their bytes exactly as the file holds them, in file order: what a
+    sink's ``write_recorded`` copies into a new log of the same serialization."""
+
+    tick: Tick
+    messages: tuple[Serialized, ...]
+
+
 def read_ticks(path: str | Path) -> Iterator[Tick]:
     """Every whole tick of the log, in the order written.
 
@@ -250,29 +335,63 @@ def read_ticks(path: str | Path) -> Iterator[Tick]:
     chunks are yielded and iteration ends cleanly; a tick split by the cut is dropped. Arrays in
     the ticks are read-only views on the message bytes.
     """
+    for recorded in read_recorded_ticks(path):
+        yield recorded.tick
+
+
+def read_recorded_ticks(path: str | Path) -> Iterator[RecordedTick]:
+    """Every whole tick of the log with its recorded messages (see :func:`read_ticks`)."""
     if _is_bag(path):
-        yield from bag_reader.read_bag_ticks(Path(path))
+        for tick, messages in bag_reader.read_bag_ticks(Path(path)):
+            yield RecordedTick(tick, messages)
         return
     with _RecordScan(_mcap_file(path)) as scan:
         pending: dict[int, dict[str, Any]] = {}
+        raw: dict[int, list[Serialized]] = {}
         for channel, schema_name, message in scan.messages():
             topic = channel.topic
-            if topic not in REQUIRED_TICK_TOPICS:
+            if topic not in TICK_TOPICS:
                 continue
             expected = TOPICS[topic]
             if schema_name != expected:
                 raise LogError(
                     f"{scan.path}: topic {topic} has type {schema_name!r}, expected {expected}"
                 )
-            parts = pending.setdefault(message.log_time, {})
+            stamp = message.log_time
+            raw.setdefault(stamp, []).append(Serialized(topic, expected, message.data, stamp))
+            if topic not in REQUIRED_TICK_TOPICS:
+                continue
+            parts = pending.setdefault(stamp, {})
             parts[topic] = deserialize(message.data, expected)
             if len(parts) == len(REQUIRED_TICK_TOPICS):
-                del pending[message.log_time]
-                yield tick_from_messages(message.log_time, parts)
+                del pending[stamp]
+                yield RecordedTick(tick_from_messages(stamp, parts), tuple(raw.pop(stamp)))
         if pending and scan.has_footer():
             stamp, parts = next(iter(pending.items()))
             missing = ", ".join(sorted(REQUIRED_TICK_TOPICS - parts.keys()))
             raise LogError(f"{scan.path}: the tick at {stamp} ns lacks {missing}")
+
+
+def read_steps(path: str | Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
+    """(stamp [ns], step) of every avs_msgs/msg/ServoStep on ``topic``, in file order.
+
+    ``topic`` is e.g. ``/reprocess/step``, the re-run's steps ``avs reprocess`` writes next to
+    the recorded ``/avs/step``. LogError if the log has the topic with another type; a log
+    without the topic yields nothing.
+    """
+    if _is_bag(path):
+        yield from bag_reader.read_bag_steps(Path(path), topic)
+        return
+    with _RecordScan(_mcap_file(path)) as scan:
+        for channel, schema_name, message in scan.messages():
+            if channel.topic != topic:
+                continue
+            if schema_name != SERVO_STEP_TYPE:
+                raise LogError(
+                    f"{scan.path}: topic {topic} has type {schema_name!r}, expected {SERVO_STEP_TYPE}"
+                )
+            decoded = deserialize(message.data, SERVO_STEP_TYPE)
+            yield message.log_time, servo_step_from_message(decoded)
 
 
 def read_metadata(path: str | Path) -> dict[str, str]:

@@ -14,7 +14,8 @@ that needs ``rosbag reindex``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
 from typing import Final
@@ -23,10 +24,18 @@ import lz4.frame
 from rosbags.interfaces import Connection
 from rosbags.rosbag1 import Writer
 
+from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata, replace_previous_log
-from avs_cli.logio.convert import TOPIC_SCENARIO, TOPICS, ros1_typestore, tick_messages
+from avs_cli.logio.convert import (
+    TOPIC_SCENARIO,
+    TOPICS,
+    Serialized,
+    ros1_typestore,
+    servo_step_message,
+    tick_messages,
+)
 from avs_cli.logio.records import Tick
 
 #: Uncompressed chunk size [bytes] (rosbags' threshold; rosbag's own default is 768 KiB).
@@ -67,7 +76,6 @@ class Rosbag1Sink:
         if self._writer is not None:
             raise LogError(f"Rosbag1Sink for {self._path} is already open")
         checked_metadata("rosbag1", self._metadata)
-        store = ros1_typestore()
         try:
             replace_previous_log(self._path)
             writer = Writer(self._path)
@@ -76,13 +84,7 @@ class Rosbag1Sink:
             writer.chunk_threshold = CHUNK_SIZE_BYTES
             writer.open()
             for topic, msgtype in TOPICS.items():
-                self._connections[topic] = writer.add_connection(
-                    topic,
-                    msgtype,
-                    typestore=store,
-                    callerid=CALLER_ID,
-                    latching=1 if msgtype == msgs.STRING_TYPE else None,
-                )
+                self._connect(writer, topic, msgtype)
         except OSError as error:
             raise LogError(f"cannot create log {self._path}: {error.strerror}") from error
         except Exception as error:  # rosbags raises its own WriterError
@@ -103,6 +105,31 @@ class Rosbag1Sink:
             self._write_scenario(self._writer, tick.stamp_ns)
         for topic, data in messages:
             self._add(self._writer, topic, tick.stamp_ns, data)
+        self._seq += 1
+
+    def write_step(self, topic: str, tick: Tick, step: ServoStep) -> None:
+        """Append ``step`` as a ServoStep on the extra topic ``topic`` (see McapSink.write_step);
+        its header's ``seq`` is that of the last tick written (the tick it belongs to)."""
+        if self._writer is None:
+            raise LogError(f"Rosbag1Sink.write_step called outside its with block ({self._path})")
+        store = ros1_typestore()
+        message = servo_step_message(replace(tick, servo=step), store, seq=max(self._seq - 1, 0))
+        data = store.serialize_ros1(message, msgs.SERVO_STEP_TYPE)
+        if not self._scenario_written:
+            self._write_scenario(self._writer, tick.stamp_ns)
+        self._add(self._writer, topic, tick.stamp_ns, data, msgs.SERVO_STEP_TYPE)
+
+    def write_recorded(self, messages: Iterable[Serialized]) -> None:
+        """Append messages read from another ROS 1 bag, bytes unchanged (ROS 1 serialization,
+        headers' ``seq`` included); ``/avs/scenario`` is skipped (this bag writes its own)."""
+        if self._writer is None:
+            raise LogError(f"Rosbag1Sink.write_recorded called outside its with block ({self._path})")
+        for message in messages:
+            if message.topic == TOPIC_SCENARIO:
+                continue
+            if not self._scenario_written:
+                self._write_scenario(self._writer, message.stamp_ns)
+            self._add(self._writer, message.topic, message.stamp_ns, message.data, message.msgtype)
         self._seq += 1
 
     def __exit__(
@@ -130,8 +157,29 @@ class Rosbag1Sink:
         data = store.serialize_ros1(message, msgs.STRING_TYPE)
         self._add(writer, TOPIC_SCENARIO, stamp_ns, data)
 
-    def _add(self, writer: Writer, topic: str, stamp_ns: int, data: bytes | memoryview) -> None:
+    def _connect(self, writer: Writer, topic: str, msgtype: str) -> Connection:
+        """The connection of ``topic``, added on first use."""
+        if topic not in self._connections:
+            if msgtype not in msgs.SCHEMAS:
+                raise LogError(f"{self._path}: no message definition for {msgtype} ({topic})")
+            self._connections[topic] = writer.add_connection(
+                topic,
+                msgtype,
+                typestore=ros1_typestore(),
+                callerid=CALLER_ID,
+                latching=1 if msgtype == msgs.STRING_TYPE else None,
+            )
+        return self._connections[topic]
+
+    def _add(
+        self,
+        writer: Writer,
+        topic: str,
+        stamp_ns: int,
+        data: bytes | memoryview,
+        msgtype: str | None = None,
+    ) -> None:
         try:
-            writer.write(self._connections[topic], stamp_ns, data)
+            writer.write(self._connect(writer, topic, msgtype or TOPICS[topic]), stamp_ns, data)
         except OSError as error:
             raise LogError(f"cannot write log {self._path}: {error.strerror}") from error

@@ -11,19 +11,20 @@ choices keep the bag playable by ``ros2 bag`` on Humble as well as Jazzy:
   match it instead of guessing.
 
 The run's metadata (scenario YAML, version, ...) goes into ``custom_data``; the scenario also
-goes out as the first ``/avs/scenario`` message. MCAP storage is zstd-compressed per chunk
-(1 MiB); sqlite3 storage is uncompressed. ``metadata.yaml`` is written when the sink closes:
+goes out as the first ``/avs/scenario`` message. MCAP storage is zstd-compressed (level 1)
+per chunk (1 MiB); sqlite3 storage is uncompressed. ``metadata.yaml`` is written when the sink closes:
 a killed run leaves the storage file without it (the MCAP storage one is still readable by
 :func:`avs_cli.logio.reader.read_ticks`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import Final, Literal
 
+import zstandard
 from rosbags.interfaces import (
     Connection,
     Qos,
@@ -36,6 +37,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 
+from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata, replace_previous_log
@@ -44,9 +46,11 @@ from avs_cli.logio.convert import (
     TOPICS,
     Serialized,
     serialize_scenario,
+    serialize_step,
     serialize_tick,
     typestore,
 )
+from avs_cli.logio.mcap_writer import DEFAULT_ZSTD_LEVEL
 from avs_cli.logio.records import Tick
 
 Storage = Literal["mcap", "sqlite3"]
@@ -102,7 +106,6 @@ class Rosbag2Sink:
         if self._writer is not None:
             raise LogError(f"Rosbag2Sink for {self._path} is already open")
         metadata = checked_metadata("rosbag2", self._metadata)
-        store = typestore()
         try:
             replace_previous_log(self._path)
             writer = Writer(
@@ -115,14 +118,15 @@ class Rosbag2Sink:
             for key, value in metadata.items():
                 writer.set_custom_data(key, value)
             writer.open()
+            if self._storage == "mcap":
+                # rosbags' MCAP storage compresses each chunk at zstd's default level 3 through
+                # this public attribute; level 1 keeps a tick under its write budget (see
+                # avs_cli.logio.mcap_writer).
+                writer.storage.compressor = zstandard.ZstdCompressor(  # type: ignore[union-attr]
+                    level=DEFAULT_ZSTD_LEVEL
+                ).compress
             for topic, msgtype in TOPICS.items():
-                self._connections[topic] = writer.add_connection(
-                    topic,
-                    msgtype,
-                    msgdef=msgs.SCHEMAS[msgtype],
-                    rihs01=store.hash_rihs01(msgtype),
-                    offered_qos_profiles=[offered_qos(topic)],
-                )
+                self._connect(writer, topic, msgtype)
         except OSError as error:
             raise LogError(f"cannot create log {self._path}: {error.strerror}") from error
         except Exception as error:  # rosbags raises its own WriterError
@@ -138,6 +142,26 @@ class Rosbag2Sink:
         if not self._scenario_written:
             self._write_scenario(self._writer, tick.stamp_ns)
         for message in messages:
+            self._add(self._writer, message)
+
+    def write_step(self, topic: str, tick: Tick, step: ServoStep) -> None:
+        """Append ``step`` as a ServoStep on the extra topic ``topic`` (see McapSink.write_step)."""
+        if self._writer is None:
+            raise LogError(f"Rosbag2Sink.write_step called outside its with block ({self._path})")
+        message = serialize_step(topic, tick, step)
+        if not self._scenario_written:
+            self._write_scenario(self._writer, tick.stamp_ns)
+        self._add(self._writer, message)
+
+    def write_recorded(self, messages: Iterable[Serialized]) -> None:
+        """Append CDR messages read from another log, bytes unchanged (see McapSink.write_recorded)."""
+        if self._writer is None:
+            raise LogError(f"Rosbag2Sink.write_recorded called outside its with block ({self._path})")
+        for message in messages:
+            if message.topic == TOPIC_SCENARIO:
+                continue
+            if not self._scenario_written:
+                self._write_scenario(self._writer, message.stamp_ns)
             self._add(self._writer, message)
 
     def __exit__(
@@ -162,8 +186,26 @@ class Rosbag2Sink:
         self._scenario_written = True
         self._add(writer, serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns))
 
+    def _connect(self, writer: Writer, topic: str, msgtype: str) -> Connection:
+        """The connection of ``topic``, added on first use."""
+        if topic not in self._connections:
+            if msgtype not in msgs.SCHEMAS:
+                raise LogError(f"{self._path}: no message definition for {msgtype} ({topic})")
+            self._connections[topic] = writer.add_connection(
+                topic,
+                msgtype,
+                msgdef=msgs.SCHEMAS[msgtype],
+                rihs01=typestore().hash_rihs01(msgtype),
+                offered_qos_profiles=[offered_qos(topic)],
+            )
+        return self._connections[topic]
+
     def _add(self, writer: Writer, message: Serialized) -> None:
         try:
-            writer.write(self._connections[message.topic], message.stamp_ns, message.data)
+            writer.write(
+                self._connect(writer, message.topic, message.msgtype),
+                message.stamp_ns,
+                message.data,
+            )
         except OSError as error:
             raise LogError(f"cannot write log {self._path}: {error.strerror}") from error

@@ -1,6 +1,7 @@
 """avs reprocess: recorded images through the same step function, open loop."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,8 +9,15 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from avs_cli.errors import AvsError, LogError, ScenarioError
-from avs_cli.experiment.reprocess import STEP_FIELDS, reprocess, reprocess_many
-from avs_cli.logio.reader import read_ticks
+from avs_cli.experiment.reprocess import (
+    REPROCESS_LOG_NAMES,
+    REPROCESS_STEP_TOPIC,
+    STEP_FIELDS,
+    reprocess,
+    reprocess_many,
+)
+from avs_cli.logio.reader import log_format, read_metadata, read_recorded_ticks, read_steps, read_ticks
+from avs_cli.logio.sinks import open_sink
 
 FAST_K_A = "controller.K_a=[0.3, 0.3, 0.8, 1.5]"
 
@@ -35,15 +43,62 @@ def test_an_unchanged_rerun_reproduces_every_recorded_step_field_bit_for_bit(law
     assert result.identical and json.loads((tmp_path / "rp" / "diff.json").read_text())["identical"]
 
 
-def test_the_rerun_log_holds_the_recorded_images_and_the_rerun_steps(tiny_logs, tmp_path):
+@pytest.fixture(scope="module")
+def tiny_eq14_in(tiny_logs, tmp_path_factory):
+    """format → the tiny eq14 run's log in that format (ticks read back and written again)."""
+    made = {"mcap": tiny_logs("eq14")}
+
+    def make(fmt: str) -> Path:
+        if fmt not in made:
+            path = tmp_path_factory.mktemp(f"tiny-{fmt}") / {"rosbag2": "log_rosbag2", "rosbag1": "log.bag"}[fmt]
+            with open_sink(fmt, path, read_metadata(made["mcap"])) as sink:
+                for tick in read_ticks(made["mcap"]):
+                    sink.write(tick)
+            made[fmt] = path
+        return made[fmt]
+
+    return make
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "rosbag2", "rosbag1"])
+def test_the_rerun_log_keeps_the_recorded_ticks_and_adds_the_rerun_steps_on_reprocess_step(
+    fmt, tiny_eq14_in, tmp_path
+):
+    log = tiny_eq14_in(fmt)
+    result = reprocess(log, [FAST_K_A], out_dir=tmp_path / "rp", figure=False)
+    assert result.log_path == tmp_path / "rp" / REPROCESS_LOG_NAMES[fmt]
+    assert log_format(result.log_path) == fmt
+    written, recorded = list(read_ticks(result.log_path)), list(read_ticks(log))
+    assert len(written) == len(recorded) == 61
+    for w, r in zip(written, recorded):
+        assert same_bits(w.image, r.image) and w.stamp_ns == r.stamp_ns
+        assert all(same_bits(getattr(w.servo, n), getattr(r.servo, n)) for n in STEP_FIELDS)
+    rerun = list(read_steps(result.log_path, REPROCESS_STEP_TOPIC))
+    assert [stamp for stamp, _ in rerun] == [t.stamp_ns for t in recorded]
+    for (_, back), step in zip(rerun, result.steps, strict=True):
+        for name in STEP_FIELDS:
+            assert same_bits(getattr(back, name), np.asarray(getattr(step, name), dtype=np.asarray(getattr(back, name)).dtype)), name
+    assert not all(same_bits(b.command, r.servo.command) for (_, b), r in zip(rerun, recorded))
+
+
+def test_the_rerun_log_copies_the_recorded_messages_byte_for_byte(tiny_logs, tmp_path):
     log = tiny_logs("eq14")
     result = reprocess(log, [FAST_K_A], out_dir=tmp_path / "rp")
-    written = list(read_ticks(result.log_path))
-    recorded = list(read_ticks(log))
-    assert len(written) == len(recorded)
-    assert all(same_bits(w.image, r.image) for w, r in zip(written, recorded))
-    assert all(same_bits(w.servo.command, s.command) for w, s in zip(written, result.steps))
+
+    def raw(path):
+        return [(m.topic, m.stamp_ns, bytes(m.data)) for t in read_recorded_ticks(path) for m in t.messages]
+
+    assert raw(result.log_path) == raw(log)
     assert {p.name for p in (tmp_path / "rp").iterdir()} >= {"reprocess.mcap", "diff.json", "diff.png", "scenario.yaml"}
+
+
+def test_an_unchanged_rerun_log_holds_the_recorded_steps_twice_bit_for_bit(tiny_logs, tmp_path):
+    result = reprocess(tiny_logs("eq14"), out_dir=tmp_path / "rp", figure=False)
+    recorded = [t.servo for t in read_ticks(result.log_path)]
+    rerun = [step for _, step in read_steps(result.log_path, REPROCESS_STEP_TOPIC)]
+    assert len(rerun) == len(recorded) == 61
+    for a, b in zip(recorded, rerun):
+        assert all(same_bits(getattr(a, n), getattr(b, n)) for n in STEP_FIELDS), a.step
 
 
 def test_changed_gains_change_only_the_counterfactual_commands(tiny_logs, tmp_path):
@@ -129,7 +184,8 @@ def test_an_override_the_recording_fixes_is_rejected(tiny_logs, tmp_path):
         reprocess(tiny_logs("eq14"), ["camera.width_px=320"], out_dir=tmp_path / "rp")
 
 
-def test_a_rerun_log_cannot_be_rerun_as_if_it_were_recorded(tiny_logs, tmp_path):
-    result = reprocess(tiny_logs("eq14"), [FAST_K_A], out_dir=tmp_path / "rp", figure=False)
+@pytest.mark.parametrize("fmt", ["mcap", "rosbag2", "rosbag1"])
+def test_a_rerun_log_cannot_be_rerun_as_if_it_were_recorded(fmt, tiny_eq14_in, tmp_path):
+    result = reprocess(tiny_eq14_in(fmt), [FAST_K_A], out_dir=tmp_path / "rp", figure=False)
     with pytest.raises(LogError, match="open-loop re-run"):
         reprocess(result.log_path, out_dir=tmp_path / "again")
