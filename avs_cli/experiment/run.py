@@ -95,7 +95,6 @@ def run_scenario(
         controlled = world.controlled_joints
         image = _observe(world, rng, scenario.camera.noise_std)
         state = initial_state(image, params)
-        sim_clipped = False
         try:
             for k in range(n_ticks):
                 t0 = clock()
@@ -117,13 +116,15 @@ def run_scenario(
                 )
                 t2 = clock()
                 sink.write(tick)
-                trace.add(tick, clipped_by_sim=sim_clipped)
                 t3 = clock()
                 u = step.command_applied
                 if not np.all(np.isfinite(u)) or np.max(np.abs(u)) > DIVERGED_COMMAND:
+                    trace.add(tick)
                     outcome = f"diverged at t = {k * scenario.period_s:.2f} s (command {np.max(np.abs(u)):.3g})"
                     break
+                # the simulation clips motor targets at the joint limits: counted with this tick
                 sim_clipped = bool(np.any(world.command(u * rad_per_unit)))
+                trace.add(tick, clipped_by_sim=sim_clipped)
                 world.advance()
                 t4 = clock()
                 image = _observe(world, rng, scenario.camera.noise_std)
