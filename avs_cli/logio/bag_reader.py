@@ -75,7 +75,8 @@ def read_bag_ticks(path: Path) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
         raw: dict[int, list[Serialized]] = {}
         for connection, stamp_ns, data in reader.messages(connections=connections):
             topic = connection.topic
-            raw.setdefault(stamp_ns, []).append(Serialized(topic, connection.msgtype, data, stamp_ns))
+            message = Serialized(topic, connection.msgtype, data, stamp_ns)
+            raw.setdefault(stamp_ns, []).append(message)
             if topic not in REQUIRED_TICK_TOPICS:
                 continue
             parts = pending.setdefault(stamp_ns, {})
@@ -90,13 +91,15 @@ def read_bag_ticks(path: Path) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
 
 
 def read_bag_steps(path: Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
-    """(stamp [ns], step) of every ServoStep on ``topic`` (see :func:`avs_cli.logio.reader.read_steps`)."""
+    """(stamp [ns], step) of every ServoStep on ``topic``; see
+    :func:`avs_cli.logio.reader.read_steps`."""
     with open_bag(path) as reader:
         connections = [c for c in reader.connections if c.topic == topic]
         for connection in connections:
             if connection.msgtype != SERVO_STEP_TYPE:
                 raise LogError(
-                    f"{path}: topic {topic} has type {connection.msgtype!r}, expected {SERVO_STEP_TYPE}"
+                    f"{path}: topic {topic} has type {connection.msgtype!r},"
+                    f" expected {SERVO_STEP_TYPE}"
                 )
         if not connections:
             return  # AnyReader.messages reads every topic when given none

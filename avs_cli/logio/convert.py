@@ -153,9 +153,8 @@ def serialize_step(topic: str, tick: Tick, step: ServoStep) -> Serialized:
     names and units: how a re-run's steps go next to the recorded ``/avs/step``."""
     store = typestore()
     message = servo_step_message(dataclasses.replace(tick, servo=step), store)
-    return Serialized(
-        topic, msgs.SERVO_STEP_TYPE, store.serialize_cdr(message, msgs.SERVO_STEP_TYPE), tick.stamp_ns
-    )
+    data = store.serialize_cdr(message, msgs.SERVO_STEP_TYPE)
+    return Serialized(topic, msgs.SERVO_STEP_TYPE, data, tick.stamp_ns)
 
 
 def tick_messages(

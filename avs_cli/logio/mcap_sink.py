@@ -17,9 +17,9 @@ from typing import IO, Final
 
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 
+from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.core.records import ServoStep
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
     TOPICS,

@@ -70,7 +70,11 @@ class ChunkedMcapWriter:
         self._stream = stream
         self._chunk_size = chunk_size
         self._compressor = zstandard.ZstdCompressor(level=zstd_level)
-        self._chunk = bytearray()
+        # The open chunk's records: self._chunk[: self._chunk_used]. One buffer, allocated once
+        # and reused, because growing a bytearray message by message reallocates (and copies)
+        # it several times per chunk: ~30 us per message in a long run's fragmented heap.
+        self._chunk = bytearray(2 * chunk_size)
+        self._chunk_used = 0
         self._chunk_indexes: dict[int, list[tuple[int, int]]] = defaultdict(list)
         self._chunk_start_ns = 0
         self._chunk_end_ns = 0
@@ -106,7 +110,7 @@ class ChunkedMcapWriter:
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
         self._schemas[schema.id] = schema
-        self._chunk += _encoded(schema)
+        self._append(_encoded(schema))
         return schema.id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
@@ -118,7 +122,7 @@ class ChunkedMcapWriter:
             metadata={},
         )
         self._channels[channel.id] = channel
-        self._chunk += _encoded(channel)
+        self._append(_encoded(channel))
         return channel.id
 
     def add_message(
@@ -140,20 +144,22 @@ class ChunkedMcapWriter:
         else:
             self._start_ns = min(self._start_ns, log_time)
             self._end_ns = max(self._end_ns, log_time)
-        self._chunk_indexes[channel_id].append((log_time, len(self._chunk)))
-        self._chunk += _MESSAGE_PREFIX.pack(
-            Opcode.MESSAGE,
-            _MESSAGE_FIXED_BYTES + len(data),
-            channel_id,
-            sequence,
-            log_time,
-            publish_time,
+        self._chunk_indexes[channel_id].append((log_time, self._chunk_used))
+        self._append(
+            _MESSAGE_PREFIX.pack(
+                Opcode.MESSAGE,
+                _MESSAGE_FIXED_BYTES + len(data),
+                channel_id,
+                sequence,
+                log_time,
+                publish_time,
+            )
         )
-        self._chunk += data
+        self._append(data)
         self._chunk_messages += 1
         self._message_count += 1
         self._counts[channel_id] += 1
-        if len(self._chunk) > self._chunk_size:
+        if self._chunk_used > self._chunk_size:
             self._finish_chunk()
 
     def finish(self) -> None:
@@ -195,7 +201,9 @@ class ChunkedMcapWriter:
             offset.write(builder)
         summary = builder.end()
         summary_crc = zlib.crc32(
-            _FOOTER_PREFIX.pack(Opcode.FOOTER, _FOOTER_BODY_BYTES, summary_start, summary_offset_start),
+            _FOOTER_PREFIX.pack(
+                Opcode.FOOTER, _FOOTER_BODY_BYTES, summary_start, summary_offset_start
+            ),
             zlib.crc32(summary),
         )
         self._stream.write(summary)
@@ -209,20 +217,31 @@ class ChunkedMcapWriter:
         self._stream.write(MAGIC)
         self._stream.flush()
 
+    def _append(self, data: bytes | bytearray | memoryview) -> None:
+        """Copy ``data`` to the end of the open chunk (so the caller may reuse its buffer)."""
+        end = self._chunk_used + len(data)
+        if end > len(self._chunk):  # a message larger than the headroom: grow, rarely
+            self._chunk.extend(bytes(end - len(self._chunk)))
+        self._chunk[self._chunk_used : end] = data
+        self._chunk_used = end
+
     def _finish_chunk(self) -> None:
-        if not self._chunk:
+        if not self._chunk_used:
             return
-        compressed = self._compressor.compress(self._chunk)
+        records = memoryview(self._chunk)[: self._chunk_used]
+        compressed = self._compressor.compress(records)
         chunk_start = self._stream.tell()
-        chunk_length = _CHUNK_PREFIX.size + len(_COMPRESSION) + _RECORDS_LENGTH.size + len(compressed)
+        chunk_length = (
+            _CHUNK_PREFIX.size + len(_COMPRESSION) + _RECORDS_LENGTH.size + len(compressed)
+        )
         self._stream.write(
             _CHUNK_PREFIX.pack(
                 Opcode.CHUNK,
                 chunk_length - 1 - 8,
                 self._chunk_start_ns,
                 self._chunk_end_ns,
-                len(self._chunk),
-                zlib.crc32(self._chunk),
+                len(records),
+                zlib.crc32(records),
                 len(_COMPRESSION),
             )
         )
@@ -247,13 +266,14 @@ class ChunkedMcapWriter:
                 message_index_length=len(indexes),
                 compression=_COMPRESSION.decode(),
                 compressed_size=len(compressed),
-                uncompressed_size=len(self._chunk),
+                uncompressed_size=len(records),
             )
         )
         self._chunk_count += 1
         # The chunk is complete on the stream: hand it to the OS, so a SIGKILL cannot take it.
         self._stream.flush()
-        self._chunk = bytearray()
+        records.release()
+        self._chunk_used = 0
         self._chunk_indexes = defaultdict(list)
         self._chunk_messages = 0
 

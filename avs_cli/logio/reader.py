@@ -33,9 +33,9 @@ from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 
+from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import bag_reader
-from avs_cli.core.records import ServoStep
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
     TICK_TOPICS,
@@ -388,7 +388,8 @@ def read_steps(path: str | Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
                 continue
             if schema_name != SERVO_STEP_TYPE:
                 raise LogError(
-                    f"{scan.path}: topic {topic} has type {schema_name!r}, expected {SERVO_STEP_TYPE}"
+                    f"{scan.path}: topic {topic} has type {schema_name!r},"
+                    f" expected {SERVO_STEP_TYPE}"
                 )
             decoded = deserialize(message.data, SERVO_STEP_TYPE)
             yield message.log_time, servo_step_from_message(decoded)

@@ -27,7 +27,11 @@ from rosbags.rosbag1 import Writer
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata, replace_previous_log
+from avs_cli.logio.bag_common import (
+    SCENARIO_YAML_KEY,
+    checked_metadata,
+    replace_previous_log,
+)
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
     TOPICS,
@@ -111,7 +115,9 @@ class Rosbag1Sink:
         """Append ``step`` as a ServoStep on the extra topic ``topic`` (see McapSink.write_step);
         its header's ``seq`` is that of the last tick written (the tick it belongs to)."""
         if self._writer is None:
-            raise LogError(f"Rosbag1Sink.write_step called outside its with block ({self._path})")
+            raise LogError(
+                f"Rosbag1Sink.write_step called outside its with block ({self._path})"
+            )
         store = ros1_typestore()
         message = servo_step_message(replace(tick, servo=step), store, seq=max(self._seq - 1, 0))
         data = store.serialize_ros1(message, msgs.SERVO_STEP_TYPE)
@@ -123,7 +129,9 @@ class Rosbag1Sink:
         """Append messages read from another ROS 1 bag, bytes unchanged (ROS 1 serialization,
         headers' ``seq`` included); ``/avs/scenario`` is skipped (this bag writes its own)."""
         if self._writer is None:
-            raise LogError(f"Rosbag1Sink.write_recorded called outside its with block ({self._path})")
+            raise LogError(
+                f"Rosbag1Sink.write_recorded called outside its with block ({self._path})"
+            )
         for message in messages:
             if message.topic == TOPIC_SCENARIO:
                 continue

@@ -12,9 +12,9 @@ choices keep the bag playable by ``ros2 bag`` on Humble as well as Jazzy:
 
 The run's metadata (scenario YAML, version, ...) goes into ``custom_data``; the scenario also
 goes out as the first ``/avs/scenario`` message. MCAP storage is zstd-compressed (level 1)
-per chunk (1 MiB); sqlite3 storage is uncompressed. ``metadata.yaml`` is written when the sink closes:
-a killed run leaves the storage file without it (the MCAP storage one is still readable by
-:func:`avs_cli.logio.reader.read_ticks`).
+per chunk (1 MiB); sqlite3 storage is uncompressed. ``metadata.yaml`` is written when the sink
+closes: a killed run leaves the storage file without it (the MCAP storage one is still readable
+by :func:`avs_cli.logio.reader.read_ticks`).
 """
 
 from __future__ import annotations
@@ -40,7 +40,11 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlu
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata, replace_previous_log
+from avs_cli.logio.bag_common import (
+    SCENARIO_YAML_KEY,
+    checked_metadata,
+    replace_previous_log,
+)
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
     TOPICS,
@@ -147,16 +151,21 @@ class Rosbag2Sink:
     def write_step(self, topic: str, tick: Tick, step: ServoStep) -> None:
         """Append ``step`` as a ServoStep on the extra topic ``topic`` (see McapSink.write_step)."""
         if self._writer is None:
-            raise LogError(f"Rosbag2Sink.write_step called outside its with block ({self._path})")
+            raise LogError(
+                f"Rosbag2Sink.write_step called outside its with block ({self._path})"
+            )
         message = serialize_step(topic, tick, step)
         if not self._scenario_written:
             self._write_scenario(self._writer, tick.stamp_ns)
         self._add(self._writer, message)
 
     def write_recorded(self, messages: Iterable[Serialized]) -> None:
-        """Append CDR messages read from another log, bytes unchanged (see McapSink.write_recorded)."""
+        """Append CDR messages read from another log, bytes unchanged (see
+        McapSink.write_recorded)."""
         if self._writer is None:
-            raise LogError(f"Rosbag2Sink.write_recorded called outside its with block ({self._path})")
+            raise LogError(
+                f"Rosbag2Sink.write_recorded called outside its with block ({self._path})"
+            )
         for message in messages:
             if message.topic == TOPIC_SCENARIO:
                 continue

@@ -16,7 +16,13 @@ from avs_cli.experiment.reprocess import (
     reprocess,
     reprocess_many,
 )
-from avs_cli.logio.reader import log_format, read_metadata, read_recorded_ticks, read_steps, read_ticks
+from avs_cli.logio.reader import (
+    log_format,
+    read_metadata,
+    read_recorded_ticks,
+    read_steps,
+    read_ticks,
+)
 from avs_cli.logio.sinks import open_sink
 
 FAST_K_A = "controller.K_a=[0.3, 0.3, 0.8, 1.5]"

@@ -13,11 +13,12 @@ import pytest
 from logio_factories import METADATA, build_tick
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 from test_logio_roundtrip import assert_same_tick, assert_same_value
 
 from avs_cli.errors import LogError
-from avs_cli.logio.mcap_sink import McapSink
+from avs_cli.logio.mcap_writer import ChunkedMcapWriter
 from avs_cli.logio.reader import read_recorded_ticks, read_steps, read_ticks, summarize
 from avs_cli.logio.sinks import open_sink
 
@@ -139,3 +140,39 @@ def test_our_mcap_files_pass_the_mcap_readers_crc_and_index_checks(originals, ti
     assert [m.name for m in summary.metadata_indexes] == ["avs"]
     assert len(records) > 0
 
+
+
+@pytest.mark.parametrize("compression", [CompressionType.NONE, CompressionType.LZ4, CompressionType.ZSTD])
+def test_the_reader_reads_chunks_of_every_mcap_compression(originals, ticks, tmp_path, compression):
+    path = tmp_path / f"{compression.name}.mcap"
+    with open(originals["mcap"], "rb") as src, open(path, "wb") as dst:
+        source = make_reader(src)
+        writer = Writer(dst, compression=compression)
+        writer.start(profile="ros2")
+        channels: dict[int, int] = {}
+        for schema, channel, message in source.iter_messages():
+            if channel.id not in channels:
+                schema_id = writer.register_schema(schema.name, schema.encoding, schema.data)
+                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding, schema_id)
+            writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+        writer.finish()
+    read = list(read_ticks(path))
+    assert len(read) == TICKS
+    for written, back in zip(ticks, read, strict=True):
+        assert_same_tick(written, back)
+
+
+def test_our_mcap_writer_takes_a_message_larger_than_its_chunk_buffer(tmp_path):
+    path = tmp_path / "big.mcap"
+    big = bytes(range(256)) * 40  # 10 KiB, over the 2 x 1 KiB chunk buffer
+    with open(path, "wb") as stream:
+        writer = ChunkedMcapWriter(stream, chunk_size=1024)
+        writer.start(profile="")
+        channel = writer.register_channel("/big", "", writer.register_schema("", "", b""))
+        for k, data in enumerate((b"small", big, b"after")):
+            writer.add_message(channel, log_time=k, publish_time=k, data=data)
+        writer.finish()
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert [m.data for _, _, m in reader.iter_messages()] == [b"small", big, b"after"]
+        assert reader.get_summary().statistics.chunk_count == 2
