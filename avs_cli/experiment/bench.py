@@ -1,11 +1,11 @@
-"""The speed benchmark of ``avs bench``: ms per control tick by stage, medians.
+"""The speed benchmark of ``avs bench``: ms per control tick by stage, medians and means.
 
 Stages of the live loop: render (pybullet tiny renderer + grey conversion), physics (motor
 command + substeps + target motion), servo (the whole ``servo_step``: tracker → features →
 estimator → controller), truth (finite-difference true Jacobians, log only), logging (MCAP
-serialisation + zstd). The tracker's share of the servo step is timed separately on the
-same recorded images (a tight loop: warmer caches than in the live loop), and
-features+estimator+controller is servo minus tracker.
+serialisation + zstd). The servo step is timed in its two halves (``track_image``, then
+``servo_update``: the composition ``servo_step`` is made of), so tracker and
+features+estimator+controller are measured in the live loop itself.
 """
 
 from __future__ import annotations
@@ -16,12 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from avs_cli.core import tracker as trk
-from avs_cli.core.step import initial_state
-from avs_cli.experiment import build
 from avs_cli.experiment.run import StageTimer, run_scenario
 from avs_cli.experiment.scenario import Scenario
-from avs_cli.logio.reader import read_ticks
 
 
 def benchmark(scenario: Scenario) -> dict:
@@ -30,24 +26,17 @@ def benchmark(scenario: Scenario) -> dict:
         t0 = time.perf_counter()
         result = run_scenario(scenario, Path(tmp), timer=timer, figures=False)
         wall = time.perf_counter() - t0
-        images = [tick.image for tick in read_ticks(result.log_path)]
-        log_bytes = result.log_path.stat().st_size
-    params = build.servo_params(scenario)
-    state = initial_state(images[0], params).tracker
-    tracker_s = []
-    for image in images:
-        t = time.perf_counter()
-        state, *_ = trk.track(state, image, params.tracker)
-        tracker_s.append(time.perf_counter() - t)
+        path = result.log_path
+        files = [p for p in path.rglob("*") if p.is_file()] if path.is_dir() else [path]
+        log_bytes = sum(p.stat().st_size for p in files)
     med = timer.median_ms()
     mean = timer.mean_ms()
-    med["tracker"] = 1e3 * float(np.median(tracker_s))
-    mean["tracker"] = 1e3 * float(np.mean(tracker_s))
-    med["features+estimator+controller"] = max(0.0, med["servo"] - med["tracker"])
-    mean["features+estimator+controller"] = max(0.0, mean["servo"] - mean["tracker"])
+    # servo - tracker of the medians (the median of the difference is not kept per tick)
+    med["features+estimator+controller"] = med["servo"] - med["tracker"]
+    mean["features+estimator+controller"] = mean["servo"] - mean["tracker"]
     loop_ms = sum(med[k] for k in ("render", "physics", "servo", "truth", "logging"))
     loop_mean_ms = sum(mean[k] for k in ("render", "physics", "servo", "truth", "logging"))
-    ticks = len(images)
+    ticks = len(result.trace.t_s)
     return {
         "scenario": scenario.name,
         "image": f"{scenario.camera.width_px}x{scenario.camera.height_px}",

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from avs_cli import __version__
-from avs_cli.core.step import initial_state, servo_step
+from avs_cli.core.step import initial_state, servo_step, servo_update, track_image
 from avs_cli.experiment import build
 from avs_cli.experiment.metrics import summarize
 from avs_cli.experiment.plots import affine_figure, points_figure
@@ -30,7 +30,7 @@ from avs_cli.sim.world import World
 
 #: a command this large (in joint units per tick) means the loop has diverged
 DIVERGED_COMMAND = 1e6
-STAGES = ("render", "physics", "servo", "truth", "logging")
+STAGES = ("render", "physics", "servo", "tracker", "truth", "logging")
 
 
 @dataclass
@@ -98,7 +98,12 @@ def run_scenario(
         try:
             for k in range(n_ticks):
                 t0 = clock()
-                state, step = servo_step(state, image, params)
+                if timer is None:
+                    state, step = servo_step(state, image, params)
+                else:  # the same composition servo_step is made of, timed in its two halves
+                    tracked = track_image(state.tracker, image, params)
+                    timer.add("tracker", clock() - t0)
+                    state, step = servo_update(state, tracked, params)
                 t1 = clock()
                 truth = truth_step(world, k, state.points_desired, state.origin, params.features, rad_per_unit)
                 names, position, velocity = world.joint_state()
