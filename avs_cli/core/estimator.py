@@ -17,6 +17,7 @@ their feature per joint unit; the estimator itself is unit-agnostic.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -68,10 +69,10 @@ def update(
     ĵ_i(k+1)·u = ĵ_i(k)·u + e_i uᵀu / (ρ_i + uᵀu), with e_i the prediction error.
     """
     u = np.asarray(u, float)
-    if np.linalg.norm(u) <= config.min_command_norm:
+    if config.min_command_norm > 0.0 and math.sqrt(u @ u) <= config.min_command_norm:
         return state
-    m = state.J_hat.shape[0]
-    rho = _per_row(config.rho, m)
+    # ρ: one value for all rows broadcasts as a scalar; a tuple is one value per row
+    rho = config.rho if isinstance(config.rho, float) else np.asarray(config.rho, float)
     error = np.asarray(dx, float) - state.J_hat @ u  # (m,)
     Wu = state.W @ u  # (m, n)
     denom = rho + Wu @ u  # (m,)
@@ -79,5 +80,5 @@ def update(
     if config.kind == "fixed":
         return EstimatorState(J_hat=J_hat, W=state.W)
     outer = Wu[:, :, None] * Wu[:, None, :]
-    W = (state.W - outer / denom[:, None, None]) / rho[:, None, None]
+    W = (state.W - outer / denom[:, None, None]) / np.reshape(rho, (-1, 1, 1))
     return EstimatorState(J_hat=J_hat, W=W)

@@ -4,7 +4,7 @@ The affine motion description (eq. (6)) relates each tracked point to its desire
 ``x_i = A x_id + d``, with A (2x2) a magnification λ and an in-plane rotation φ (eq. (7)).
 Stacking all P points gives ``X = X̃_d B`` (eq. (8)) with X (P, 2), X̃_d (P, 3) whose first
 column is ones, and B = [dᵀ; Aᵀ] (3, 2); B is the least-squares solution (eq. (9)), computed
-with a solver, never an explicit inverse. λ = √det A (eq. (10)),
+with the SVD of X̃_d (factored once per run, since x_d is fixed), never an explicit inverse. λ = √det A (eq. (10)),
 sin φ = (a12 - a21) / 2λ (eq. (11)), cos φ = (a11 + a22) / 2λ (eq. (12)).
 
 Where the points are measured from matters (the paper does not say): both X and X_d are
@@ -15,6 +15,7 @@ image translation of the centroid and A a pure scale/rotation about it, so the g
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -64,10 +65,58 @@ def feature_origin(
     return np.zeros(2)
 
 
+@dataclass(frozen=True, eq=False)
+class AffineModel:
+    """The desired side of eq. (8), fixed for a run: X̃_d (P, 3) = [1, x_d - origin], its
+    least-squares solver X̃_d⁺ (3, P) from the SVD (what ``lstsq`` computes, factored once
+    instead of every tick; never the inverse of X̃_dᵀX̃_d), ``origin`` (2,) [px], and whether
+    the desired points are collinear (then every fit is degenerate)."""
+
+    X_d_tilde: np.ndarray
+    X_d_tilde_pinv: np.ndarray
+    origin: np.ndarray
+    collinear: bool
+
+
+def affine_model(points_desired: np.ndarray, origin: np.ndarray, config: FeatureConfig) -> AffineModel:
+    """Factor X̃_d once for eq. (9); ``points_desired`` (P, 2) [px], ``origin`` (2,) [px]."""
+    origin = np.asarray(origin, float)
+    X_d = np.asarray(points_desired, float) - origin
+    X_d_tilde = np.column_stack([np.ones(len(X_d)), X_d])
+    U, singular, Vt = np.linalg.svd(X_d_tilde, full_matrices=False)
+    collinear = bool(singular.size < 3 or singular[0] == 0.0 or singular[-1] < config.min_singular_ratio * singular[0])
+    if collinear:
+        X_d_tilde_pinv = np.linalg.pinv(X_d_tilde)
+    else:
+        X_d_tilde_pinv = (Vt.T / singular) @ U.T
+    return AffineModel(X_d_tilde=X_d_tilde, X_d_tilde_pinv=X_d_tilde_pinv, origin=origin, collinear=collinear)
+
+
+def fit_affine(points: np.ndarray, model: AffineModel, config: FeatureConfig) -> AffineFit:
+    """Fit eq. (8) by least squares (eq. (9)) and extract x_a with eqs. (10)-(12).
+
+    ``points`` (P, 2) [px], P >= 3, against the desired points factored in ``model``.
+    """
+    X = np.asarray(points, float) - model.origin
+    B = model.X_d_tilde_pinv @ X  # (3, 2) = [dᵀ; Aᵀ]
+    d = B[0]
+    A = B[1:3].T
+    residual = X - model.X_d_tilde @ B
+    residual_rms = float(np.sqrt(np.mean(residual**2)))
+    det_A = float(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])
+    valid = (not model.collinear) and det_A > 0.0
+    lam = math.sqrt(det_A) if det_A > 0.0 else 0.0
+    # atan2 of (2λ sin φ, 2λ cos φ): λ > 0 cancels, so eqs. (11)-(12) need no division.
+    phi_rad = math.atan2(A[0, 1] - A[1, 0], A[0, 0] + A[1, 1])
+    phi = math.degrees(phi_rad) if config.angle_unit == "deg" else phi_rad
+    x_a = np.array([d[0], d[1], lam, phi])
+    return AffineFit(x_a=x_a, A=A, d=d, valid=valid, residual_rms_px=residual_rms)
+
+
 def affine_features(
     points: np.ndarray, points_desired: np.ndarray, origin: np.ndarray, config: FeatureConfig
 ) -> AffineFit:
-    """Fit eq. (8) by least squares (eq. (9)) and extract x_a with eqs. (10)-(12).
+    """Eqs. (9)-(12) in one call: :func:`affine_model` then :func:`fit_affine`.
 
     ``points`` and ``points_desired`` are (P, 2) [px], P >= 3; ``origin`` (2,) [px].
 
@@ -76,23 +125,7 @@ def affine_features(
     >>> np.round(fit.x_a, 12).tolist()
     [3.0, -2.0, 1.0, 0.0]
     """
-    X = np.asarray(points, float) - origin
-    X_d = np.asarray(points_desired, float) - origin
-    X_d_tilde = np.column_stack([np.ones(len(X_d)), X_d])
-    B, residuals, rank, singular = np.linalg.lstsq(X_d_tilde, X, rcond=None)
-    d = B[0]
-    A = B[1:3].T
-    residual = X - X_d_tilde @ B
-    residual_rms = float(np.sqrt(np.mean(residual**2)))
-    collinear = rank < 3 or singular[-1] < config.min_singular_ratio * singular[0]
-    det_A = float(np.linalg.det(A))
-    valid = (not collinear) and det_A > 0.0
-    lam = float(np.sqrt(det_A)) if det_A > 0.0 else 0.0
-    # atan2 of (2λ sin φ, 2λ cos φ): λ > 0 cancels, so eqs. (11)-(12) need no division.
-    phi_rad = float(np.arctan2(A[0, 1] - A[1, 0], A[0, 0] + A[1, 1]))
-    phi = np.degrees(phi_rad) if config.angle_unit == "deg" else phi_rad
-    x_a = np.array([d[0], d[1], lam, phi])
-    return AffineFit(x_a=x_a, A=A, d=d, valid=valid, residual_rms_px=residual_rms)
+    return fit_affine(points, affine_model(points_desired, origin, config), config)
 
 
 def similarity_matrix(lam: float, phi_rad: float) -> np.ndarray:

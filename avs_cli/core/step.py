@@ -28,7 +28,7 @@ from avs_cli.core.controller import (
     limit_command,
 )
 from avs_cli.core.estimator import EstimatorConfig, EstimatorState, initial_estimator, update
-from avs_cli.core.features import AFFINE_DESIRED, FeatureConfig, affine_features, feature_origin
+from avs_cli.core.features import AFFINE_DESIRED, AffineModel, FeatureConfig, affine_model, feature_origin, fit_affine
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import ServoError
 
@@ -68,6 +68,8 @@ class ServoState:
     origin: np.ndarray
     est_a: EstimatorState
     est_x: EstimatorState
+    #: X̃_d and its least-squares solver, factored once (x_d is fixed for the run)
+    affine: AffineModel
     x_prev: np.ndarray | None = None
     x_a_prev: np.ndarray | None = None
     u_applied_prev: np.ndarray | None = None
@@ -107,6 +109,7 @@ def initial_state(image: np.ndarray, params: ServoParams) -> ServoState:
         origin=origin,
         est_a=initial_estimator(params.J_a0, params.estimator_a),
         est_x=initial_estimator(params.J_x0, params.estimator_x),
+        affine=affine_model(desired, origin, params.features),
     )
 
 
@@ -168,7 +171,7 @@ def servo_update(
     tracker_state, points, scores, lost = tracked.tracker, tracked.points, tracked.scores, tracked.lost
     x = points.reshape(-1)
     x_d = state.points_desired.reshape(-1)
-    fit = affine_features(points, state.points_desired, state.origin, params.features)
+    fit = fit_affine(points, state.affine, params.features)
     x_a = fit.x_a if (fit.valid or state.x_a_prev is None) else state.x_a_prev
 
     est_a, est_x = state.est_a, state.est_x

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from avs_cli.core.features import FeatureConfig, affine_features
+from avs_cli.core.features import FeatureConfig, affine_model, fit_affine
 from avs_cli.logio.records import TruthStep
 from avs_cli.sim.world import World
 
@@ -29,7 +29,8 @@ def truth_step(
     the current joint angles and target pose (forward differences of the true projection)."""
     q = world.controlled_positions_rad()
     p0 = world.project_markers(q)
-    a0 = affine_features(p0, points_desired, origin, features).x_a
+    model = affine_model(points_desired, origin, features)
+    a0 = fit_affine(p0, model, features).x_a
     n = q.size
     J_x = np.empty((p0.size, n))
     J_a = np.empty((4, n))
@@ -38,5 +39,5 @@ def truth_step(
         dq[j] += FD_STEP_RAD
         p = world.project_markers(dq)
         J_x[:, j] = (p - p0).reshape(-1) / FD_STEP_RAD
-        J_a[:, j] = (affine_features(p, points_desired, origin, features).x_a - a0) / FD_STEP_RAD
+        J_a[:, j] = (fit_affine(p, model, features).x_a - a0) / FD_STEP_RAD
     return TruthStep(step=step, points_true=p0, J_a_true=J_a * rad_per_unit, J_x_true=J_x * rad_per_unit)
