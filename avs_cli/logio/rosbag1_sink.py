@@ -14,10 +14,7 @@ that needs ``rosbag reindex``.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
 from dataclasses import replace
-from pathlib import Path
-from types import TracebackType
 from typing import Final
 
 import lz4.frame
@@ -27,14 +24,9 @@ from rosbags.rosbag1 import Writer
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import (
-    SCENARIO_YAML_KEY,
-    checked_metadata,
-    replace_previous_log,
-)
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, BagSinkBase
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
-    TOPICS,
     Serialized,
     ros1_typestore,
     servo_step_message,
@@ -61,109 +53,41 @@ def roslz4_compress(data: bytes) -> bytes:
     )
 
 
-class Rosbag1Sink:
+class Rosbag1Sink(BagSinkBase):
     """Writes ticks to a ROS 1 bag; a context manager (see :class:`LogSink`).
 
     The constructor only stores its arguments; ``__enter__`` creates the bag (replacing a
     previous file at ``path``), ``__exit__`` always finishes it (last chunk, index).
     """
 
-    def __init__(self, path: str | Path, metadata: Mapping[str, str]) -> None:
-        self._path = Path(path)
-        self._metadata = dict(metadata)
-        self._writer: Writer | None = None
-        self._connections: dict[str, Connection] = {}
-        self._scenario_written = False
-        self._seq = 0
+    KIND = "rosbag1"
 
-    def __enter__(self) -> Rosbag1Sink:
-        if self._writer is not None:
-            raise LogError(f"Rosbag1Sink for {self._path} is already open")
-        checked_metadata("rosbag1", self._metadata)
-        try:
-            replace_previous_log(self._path)
-            writer = Writer(self._path)
-            writer.set_compression(Writer.CompressionFormat.LZ4)
-            writer.compressor = roslz4_compress  # see the module docstring
-            writer.chunk_threshold = CHUNK_SIZE_BYTES
-            writer.open()
-            for topic, msgtype in TOPICS.items():
-                self._connect(writer, topic, msgtype)
-        except OSError as error:
-            raise LogError(f"cannot create log {self._path}: {error.strerror}") from error
-        except Exception as error:  # rosbags raises its own WriterError
-            raise LogError(f"cannot create log {self._path}: {error}") from error
-        self._writer = writer
-        return self
+    def _open_writer(self, metadata: dict[str, str]) -> Writer:
+        writer = Writer(self._path)
+        writer.set_compression(Writer.CompressionFormat.LZ4)
+        writer.compressor = roslz4_compress  # see the module docstring
+        writer.chunk_threshold = CHUNK_SIZE_BYTES
+        writer.open()
+        return writer
 
-    def write(self, tick: Tick) -> None:
-        """Append one tick: image, joint states, TF, servo step and truth, all at its stamp."""
-        if self._writer is None:
-            raise LogError(f"Rosbag1Sink.write called outside its with block ({self._path})")
+    def _tick_messages(self, tick: Tick) -> list[Serialized]:
         store = ros1_typestore()
-        messages = [
-            (topic, store.serialize_ros1(message, msgtype))
+        return [
+            Serialized(topic, msgtype, store.serialize_ros1(message, msgtype), tick.stamp_ns)
             for topic, msgtype, message in tick_messages(tick, store, seq=self._seq)
         ]
-        if not self._scenario_written:
-            self._write_scenario(self._writer, tick.stamp_ns)
-        for topic, data in messages:
-            self._add(self._writer, topic, tick.stamp_ns, data)
-        self._seq += 1
 
-    def write_step(self, topic: str, tick: Tick, step: ServoStep) -> None:
-        """Append ``step`` as a ServoStep on the extra topic ``topic`` (see McapSink.write_step);
-        its header's ``seq`` is that of the last tick written (the tick it belongs to)."""
-        if self._writer is None:
-            raise LogError(
-                f"Rosbag1Sink.write_step called outside its with block ({self._path})"
-            )
+    def _step_message(self, topic: str, tick: Tick, step: ServoStep) -> Serialized:
+        """The header's ``seq`` is that of the last tick written (the tick the step belongs to)."""
         store = ros1_typestore()
         message = servo_step_message(replace(tick, servo=step), store, seq=max(self._seq - 1, 0))
         data = store.serialize_ros1(message, msgs.SERVO_STEP_TYPE)
-        if not self._scenario_written:
-            self._write_scenario(self._writer, tick.stamp_ns)
-        self._add(self._writer, topic, tick.stamp_ns, data, msgs.SERVO_STEP_TYPE)
+        return Serialized(topic, msgs.SERVO_STEP_TYPE, data, tick.stamp_ns)
 
-    def write_recorded(self, messages: Iterable[Serialized]) -> None:
-        """Append messages read from another ROS 1 bag, bytes unchanged (ROS 1 serialization,
-        headers' ``seq`` included); ``/avs/scenario`` is skipped (this bag writes its own)."""
-        if self._writer is None:
-            raise LogError(
-                f"Rosbag1Sink.write_recorded called outside its with block ({self._path})"
-            )
-        for message in messages:
-            if message.topic == TOPIC_SCENARIO:
-                continue
-            if not self._scenario_written:
-                self._write_scenario(self._writer, message.stamp_ns)
-            self._add(self._writer, message.topic, message.stamp_ns, message.data, message.msgtype)
-        self._seq += 1
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        writer, self._writer = self._writer, None
-        if writer is None:
-            return
-        try:
-            if not self._scenario_written:
-                self._write_scenario(writer, 0)
-            writer.close()
-        except Exception as error:  # OSError, rosbags' WriterError, our LogError
-            # Don't mask the error that ended the with block; report ours only if it's the first.
-            if exc is None:
-                raise LogError(f"cannot finish log {self._path}: {error}") from error
-
-    def _write_scenario(self, writer: Writer, stamp_ns: int) -> None:
-        self._scenario_written = True
+    def _scenario_message(self, stamp_ns: int) -> Serialized:
         store = ros1_typestore()
         message = store.types[msgs.STRING_TYPE](data=self._metadata[SCENARIO_YAML_KEY])
-        data = store.serialize_ros1(message, msgs.STRING_TYPE)
-        self._add(writer, TOPIC_SCENARIO, stamp_ns, data)
+        return Serialized(TOPIC_SCENARIO, msgs.STRING_TYPE, store.serialize_ros1(message, msgs.STRING_TYPE), stamp_ns)
 
     def _connect(self, writer: Writer, topic: str, msgtype: str) -> Connection:
         """The connection of ``topic``, added on first use."""
@@ -178,16 +102,3 @@ class Rosbag1Sink:
                 latching=1 if msgtype == msgs.STRING_TYPE else None,
             )
         return self._connections[topic]
-
-    def _add(
-        self,
-        writer: Writer,
-        topic: str,
-        stamp_ns: int,
-        data: bytes | memoryview,
-        msgtype: str | None = None,
-    ) -> None:
-        try:
-            writer.write(self._connect(writer, topic, msgtype or TOPICS[topic]), stamp_ns, data)
-        except OSError as error:
-            raise LogError(f"cannot write log {self._path}: {error.strerror}") from error

@@ -19,9 +19,8 @@ by :func:`avs_cli.logio.reader.read_ticks`).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from types import TracebackType
 from typing import Final, Literal
 
 import zstandard
@@ -40,14 +39,9 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlu
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import (
-    SCENARIO_YAML_KEY,
-    checked_metadata,
-    replace_previous_log,
-)
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, BagSinkBase
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
-    TOPICS,
     Serialized,
     serialize_scenario,
     serialize_step,
@@ -87,113 +81,51 @@ def offered_qos(topic: str) -> Qos:
     )
 
 
-class Rosbag2Sink:
+class Rosbag2Sink(BagSinkBase):
     """Writes ticks to a ROS 2 bag directory; a context manager (see :class:`LogSink`).
 
     The constructor only stores its arguments; ``__enter__`` creates the bag (replacing a
     previous bag at ``path``), ``__exit__`` always finishes it (storage index, metadata.yaml).
     """
 
+    KIND = "rosbag2"
+
     def __init__(
         self, path: str | Path, metadata: Mapping[str, str], storage: Storage = "mcap"
     ) -> None:
         if storage not in STORAGE_PLUGINS:
             raise LogError(f"unknown rosbag2 storage {storage!r}; expected mcap or sqlite3")
-        self._path = Path(path)
-        self._metadata = dict(metadata)
+        super().__init__(path, metadata)
         self._storage: Storage = storage
-        self._writer: Writer | None = None
-        self._connections: dict[str, Connection] = {}
-        self._scenario_written = False
 
-    def __enter__(self) -> Rosbag2Sink:
-        if self._writer is not None:
-            raise LogError(f"Rosbag2Sink for {self._path} is already open")
-        metadata = checked_metadata("rosbag2", self._metadata)
-        try:
-            replace_previous_log(self._path)
-            writer = Writer(
-                self._path,
-                version=METADATA_VERSION,
-                storage_plugin=STORAGE_PLUGINS[self._storage],
-            )
-            if self._storage == "mcap":
-                writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-            for key, value in metadata.items():
-                writer.set_custom_data(key, value)
-            writer.open()
-            if self._storage == "mcap":
-                # rosbags' MCAP storage compresses each chunk at zstd's default level 3 through
-                # this public attribute; level 1 keeps a tick under its write budget (see
-                # avs_cli.logio.mcap_writer).
-                writer.storage.compressor = zstandard.ZstdCompressor(  # type: ignore[union-attr]
-                    level=DEFAULT_ZSTD_LEVEL
-                ).compress
-            for topic, msgtype in TOPICS.items():
-                self._connect(writer, topic, msgtype)
-        except OSError as error:
-            raise LogError(f"cannot create log {self._path}: {error.strerror}") from error
-        except Exception as error:  # rosbags raises its own WriterError
-            raise LogError(f"cannot create log {self._path}: {error}") from error
-        self._writer = writer
-        return self
+    def _open_writer(self, metadata: dict[str, str]) -> Writer:
+        writer = Writer(
+            self._path,
+            version=METADATA_VERSION,
+            storage_plugin=STORAGE_PLUGINS[self._storage],
+        )
+        if self._storage == "mcap":
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        for key, value in metadata.items():
+            writer.set_custom_data(key, value)
+        writer.open()
+        if self._storage == "mcap":
+            # rosbags' MCAP storage compresses each chunk at zstd's default level 3 through
+            # this public attribute; level 1 keeps a tick under its write budget (see
+            # avs_cli.logio.mcap_writer).
+            writer.storage.compressor = zstandard.ZstdCompressor(  # type: ignore[union-attr]
+                level=DEFAULT_ZSTD_LEVEL
+            ).compress
+        return writer
 
-    def write(self, tick: Tick) -> None:
-        """Append one tick: image, joint states, TF, servo step and truth, all at its stamp."""
-        if self._writer is None:
-            raise LogError(f"Rosbag2Sink.write called outside its with block ({self._path})")
-        messages = serialize_tick(tick)
-        if not self._scenario_written:
-            self._write_scenario(self._writer, tick.stamp_ns)
-        for message in messages:
-            self._add(self._writer, message)
+    def _tick_messages(self, tick: Tick) -> list[Serialized]:
+        return serialize_tick(tick)
 
-    def write_step(self, topic: str, tick: Tick, step: ServoStep) -> None:
-        """Append ``step`` as a ServoStep on the extra topic ``topic`` (see McapSink.write_step)."""
-        if self._writer is None:
-            raise LogError(
-                f"Rosbag2Sink.write_step called outside its with block ({self._path})"
-            )
-        message = serialize_step(topic, tick, step)
-        if not self._scenario_written:
-            self._write_scenario(self._writer, tick.stamp_ns)
-        self._add(self._writer, message)
+    def _step_message(self, topic: str, tick: Tick, step: ServoStep) -> Serialized:
+        return serialize_step(topic, tick, step)
 
-    def write_recorded(self, messages: Iterable[Serialized]) -> None:
-        """Append CDR messages read from another log, bytes unchanged (see
-        McapSink.write_recorded)."""
-        if self._writer is None:
-            raise LogError(
-                f"Rosbag2Sink.write_recorded called outside its with block ({self._path})"
-            )
-        for message in messages:
-            if message.topic == TOPIC_SCENARIO:
-                continue
-            if not self._scenario_written:
-                self._write_scenario(self._writer, message.stamp_ns)
-            self._add(self._writer, message)
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        writer, self._writer = self._writer, None
-        if writer is None:
-            return
-        try:
-            if not self._scenario_written:
-                self._write_scenario(writer, 0)
-            writer.close()
-        except Exception as error:  # OSError, rosbags' WriterError, our LogError
-            # Don't mask the error that ended the with block; report ours only if it's the first.
-            if exc is None:
-                raise LogError(f"cannot finish log {self._path}: {error}") from error
-
-    def _write_scenario(self, writer: Writer, stamp_ns: int) -> None:
-        self._scenario_written = True
-        self._add(writer, serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns))
+    def _scenario_message(self, stamp_ns: int) -> Serialized:
+        return serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns)
 
     def _connect(self, writer: Writer, topic: str, msgtype: str) -> Connection:
         """The connection of ``topic``, added on first use."""
@@ -208,13 +140,3 @@ class Rosbag2Sink:
                 offered_qos_profiles=[offered_qos(topic)],
             )
         return self._connections[topic]
-
-    def _add(self, writer: Writer, message: Serialized) -> None:
-        try:
-            writer.write(
-                self._connect(writer, message.topic, message.msgtype),
-                message.stamp_ns,
-                message.data,
-            )
-        except OSError as error:
-            raise LogError(f"cannot write log {self._path}: {error.strerror}") from error

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from testkit import one_line_error
 from typer.testing import CliRunner
 
 from avs_cli.cli import app
@@ -30,12 +31,6 @@ PERIOD_S = 0.033
 FORMATS = {"mcap": "log.mcap", "rosbag2": "log_rosbag2", "rosbag1": "log.bag"}
 
 
-def one_line_error(result) -> str:
-    lines = [line for line in result.output.strip().splitlines() if line.strip()]
-    assert result.exit_code == 2, result.output
-    assert len(lines) == 1, result.output
-    assert "Traceback" not in result.output
-    return lines[0]
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@
 import json
 
 import pytest
-from conftest import TINY
+from testkit import TINY, one_line_error
 from typer.testing import CliRunner
 
 from avs_cli.cli import app
@@ -17,11 +17,6 @@ def _at_repo_root(monkeypatch, request):
     monkeypatch.chdir(request.config.rootpath)
 
 
-def one_line_error(result):
-    lines = [line for line in result.output.strip().splitlines() if line.strip()]
-    assert result.exit_code == 2, result.output
-    assert len(lines) == 1 and "Traceback" not in result.output, result.output
-    return lines[0]
 
 
 def test_reprocess_without_changes_says_open_loop_and_identical(tiny_logs, tmp_path):

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import pytest
+from testkit import one_line_error
 from typer.testing import CliRunner
 
 from avs_cli.cli import app
@@ -18,12 +19,6 @@ def _at_repo_root(monkeypatch, request):
     monkeypatch.chdir(request.config.rootpath)
 
 
-def one_line_error(result):
-    lines = [line for line in result.output.strip().splitlines() if line.strip()]
-    assert result.exit_code == 2, result.output
-    assert len(lines) == 1, result.output
-    assert "Traceback" not in result.output
-    return lines[0]
 
 
 def test_help_lists_the_commands():

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import PAPER, TINY
+from testkit import PAPER, TINY
 
 from avs_cli.errors import ScenarioError
 from avs_cli.experiment.compare import (

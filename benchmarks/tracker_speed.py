@@ -1,0 +1,70 @@
+"""Time one tracker.track call: 4 templates of 21 x 21, ±12 px search windows, 512 x 512 image.
+
+Run: python benchmarks/tracker_speed.py [CALLS]. Prints the median µs per call over CALLS
+calls (default 2000) for (a) a tight loop, with the image and the tracker state hot in the
+caches, and (b) the same with a 16 MB memory sweep (``junk += 1``) before each call, which
+evicts the caches as the ~10 ms pybullet render of the live loop does. The sweep is not timed.
+Also prints the load average, since the machine may be shared.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import cv2
+import numpy as np
+
+from avs_cli.core.tracker import TrackerConfig, detect_markers, register, track
+
+SIZE = 512
+#: marker centres (column, row) [px], a square slightly rotated, as in the tests
+CENTRES = np.array([[150.3, 140.6], [362.7, 151.2], [351.4, 365.9], [139.8, 352.25]])
+DISC_RADIUS_PX = 8
+SWEEP_BYTES = 16 * 2**20
+
+
+def rendered_like(centres: np.ndarray, seed: int) -> np.ndarray:
+    """Grey 512 x 512 image: smooth texture, dark anti-aliased discs at ``centres``, noise."""
+    rng = np.random.default_rng(seed)
+    texture = cv2.GaussianBlur(rng.integers(0, 256, (SIZE, SIZE), dtype=np.uint8), (0, 0), 3.0)
+    image = cv2.normalize(texture, None, 120, 255, cv2.NORM_MINMAX)
+    for col, row in centres:
+        cv2.circle(image, (round(col * 16), round(row * 16)), DISC_RADIUS_PX * 16, 0, -1,
+                   cv2.LINE_AA, shift=4)
+    noise = rng.integers(-4, 5, image.shape)
+    return np.clip(image.astype(int) + noise, 0, 255).astype(np.uint8)
+
+
+def median_us(calls: int, sweep: bool) -> float:
+    """Median µs of ``track`` over ``calls`` calls on frames that move by a few px."""
+    config = TrackerConfig()
+    first = rendered_like(CENTRES, seed=0)
+    state = register(first, detect_markers(first, config), config)
+    frames = [rendered_like(CENTRES + [dx, dy], seed=1 + k)
+              for k, (dx, dy) in enumerate([(0.0, 0.0), (1.4, -0.6), (2.7, 0.9), (1.1, 2.2)])]
+    junk = np.zeros(SWEEP_BYTES // 8, np.int64)
+    times = np.empty(calls)
+    for k in range(calls):
+        if sweep:
+            junk += 1
+        image = frames[k % len(frames)]
+        t0 = time.perf_counter()
+        state, _, _, _ = track(state, image, config)
+        times[k] = time.perf_counter() - t0
+    return 1e6 * float(np.median(times))
+
+
+def main(calls: int) -> None:
+    print(f"load average before: {os.getloadavg()}")
+    median_us(200, sweep=False)  # warm-up: imports, first allocations
+    tight = median_us(calls, sweep=False)
+    swept = median_us(calls, sweep=True)
+    print(f"(a) tight loop:              {tight:7.1f} µs per track call (median of {calls})")
+    print(f"(b) 16 MB sweep before each: {swept:7.1f} µs per track call (median of {calls})")
+    print(f"load average after: {os.getloadavg()}")
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 2000)
