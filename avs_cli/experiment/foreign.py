@@ -54,12 +54,12 @@ from avs_cli.experiment.scenario import (
     Matrix,
     TrackerModel,
     UnitsModel,
-    _check_matrix,
-    _format_error,
-    _gain_matrix,
-    _Model,
-    _per_row,
+    check_matrix,
+    format_validation_error,
+    gain_matrix,
+    StrictModel,
     apply_override,
+    check_servo_shapes,
 )
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.records import JointState, Tick, TruthStep
@@ -94,7 +94,7 @@ _RAD_PER_DEG: Final = np.pi / 180.0
 # ---- the setup YAML ------------------------------------------------------------------------
 
 
-class ForeignSetup(_Model):
+class ForeignSetup(StrictModel):
     """What a foreign bag cannot say. ``joints``: the controlled joints, in the column order
     of Ĵ and u (names in the JointState messages); ``units.joint``: unit of u and of Ĵ(0)'s
     columns (JointState positions are radians, converted once when read); ``initial_points``
@@ -122,28 +122,20 @@ class ForeignSetup(_Model):
         n, P = len(self.joints), self.n_points
         m = 2 * P
         if self.initial_points is not None:
-            _check_matrix("initial_points", self.initial_points, (P, 2))
+            check_matrix("initial_points", self.initial_points, (P, 2))
             if P < 3:
                 raise ValueError(f"initial_points: the affine fit needs at least 3 points, got {P}")
         if self.points_desired is not None:
-            _check_matrix("points_desired", self.points_desired, (P, 2))
-        c = self.controller
-        _check_matrix("controller.J_a0", c.J_a0, (4, n))
-        _check_matrix("controller.J_x0", c.J_x0, (m, n))
-        _gain_matrix("controller.K_a", c.K_a, 4)
-        _gain_matrix("controller.K_x", c.K_x, m)
-        if c.k_r is not None and len(c.k_r) != n:
-            raise ValueError(f"controller.k_r: needs {n} values (one per controlled joint), got {len(c.k_r)}")
-        _per_row("estimator.rho_a", self.estimator.rho_a, 4, self.estimator.kind)
-        _per_row("estimator.rho_x", self.estimator.rho_x, m, self.estimator.kind)
+            check_matrix("points_desired", self.points_desired, (P, 2))
+        check_servo_shapes(self.controller, self.estimator, n, m)
         return self
 
     def servo_params(self) -> ServoParams:
         m = 2 * self.n_points
         return build.servo_params_from(
             self.controller, self.estimator, self.tracker, self.features, self.units,
-            _gain_matrix("controller.K_a", self.controller.K_a, 4),
-            _gain_matrix("controller.K_x", self.controller.K_x, m),
+            gain_matrix("controller.K_a", self.controller.K_a, 4),
+            gain_matrix("controller.K_x", self.controller.K_x, m),
             initial_points=None if self.initial_points is None else np.asarray(self.initial_points, float),
             points_desired=None if self.points_desired is None else np.asarray(self.points_desired, float),
         )
@@ -172,7 +164,7 @@ def load_setup(path: Path, overrides: Sequence[str] = ()) -> ForeignSetup:
     try:
         return ForeignSetup.model_validate(raw)
     except ValidationError as error:
-        raise ScenarioError(_format_error(f"{path}" + (" with --set" if overrides else ""), error)) from None
+        raise ScenarioError(format_validation_error(f"{path}" + (" with --set" if overrides else ""), error)) from None
 
 
 # ---- reading the bag -----------------------------------------------------------------------

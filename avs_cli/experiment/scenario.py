@@ -32,11 +32,11 @@ AXIS_NAMES: dict[str, tuple[float, float, float]] = {
 PA10_JOINT_NAMES = ("S1", "S2", "S3", "E1", "E2", "W1", "W2")
 
 
-class _Model(BaseModel):
+class StrictModel(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class UnitsModel(_Model):
+class UnitsModel(StrictModel):
     """Units of the servo pipeline's numbers. ``joint``: unit of the joint increments u and of
     the columns of Ĵ(0); ``angle``: unit of φ in x_a."""
 
@@ -44,7 +44,7 @@ class UnitsModel(_Model):
     angle: Literal["deg", "rad"] = "deg"
 
 
-class CameraModel(_Model):
+class CameraModel(StrictModel):
     width_px: int = Field(512, ge=32, le=4096)
     height_px: int = Field(512, ge=32, le=4096)
     fov_deg: float = Field(40.0, gt=1.0, lt=170.0)
@@ -53,7 +53,7 @@ class CameraModel(_Model):
     noise_std: float = Field(0.0, ge=0.0)
 
 
-class ArmModel(_Model):
+class ArmModel(StrictModel):
     start_deg: dict[str, float] = Field(default_factory=lambda: {"S2": 20.0, "E1": 40.0, "W1": 30.0})
     locked_joint: str = "S3"
     physics_substeps: int = Field(8, ge=1, le=1000)
@@ -77,7 +77,7 @@ class ArmModel(_Model):
         return value
 
 
-class MotionModel(_Model):
+class MotionModel(StrictModel):
     """One target motion there and back: ``translate`` by ``amount`` metres or ``rotate`` by
     ``amount`` degrees about ``axis`` (a name or a 3-vector in the initial camera frame)."""
 
@@ -101,7 +101,7 @@ class MotionModel(_Model):
         return tuple(float(v) for v in vec / np.linalg.norm(vec))
 
 
-class TargetModel(_Model):
+class TargetModel(StrictModel):
     distance_m: float = Field(2.0, gt=0.2)
     size_m: float = Field(0.5, gt=0.0)
     marker_spacing_m: float = Field(0.3, gt=0.0)
@@ -109,7 +109,7 @@ class TargetModel(_Model):
     motions: list[MotionModel] = Field(default_factory=list)
 
 
-class TrackerModel(_Model):
+class TrackerModel(StrictModel):
     template_px: int = Field(21, ge=5)
     search_px: int = Field(12, ge=1)
     lost_score: float = Field(40.0, gt=0.0)
@@ -126,11 +126,11 @@ class TrackerModel(_Model):
         return value
 
 
-class FeaturesModel(_Model):
+class FeaturesModel(StrictModel):
     origin: Literal["desired_centroid", "image_centre", "pixel_origin"] = "desired_centroid"
 
 
-class EstimatorModel(_Model):
+class EstimatorModel(StrictModel):
     """Eq. (4). ``rho_a``/``rho_x``: ρ_i for the rows of Ĵ_a (1 or 4 values) and Ĵ_x (1 or m
     values); ``W0``: W_i(0) = W0·I; ``kind``: fixed W (Broyden-type) or rls (covariance)."""
 
@@ -141,7 +141,7 @@ class EstimatorModel(_Model):
     min_command_norm: float = Field(0.0, ge=0.0)
 
 
-class ControllerModel(_Model):
+class ControllerModel(StrictModel):
     """The control law and its numbers (see avs_cli.core.controller)."""
 
     law: Literal["eq5", "eq13", "eq14"] = "eq14"
@@ -156,7 +156,7 @@ class ControllerModel(_Model):
     limit_mode: Literal["scale", "clip"] = "scale"
 
 
-class ToleranceModel(_Model):
+class ToleranceModel(StrictModel):
     """When is the view "back": thresholds used by the metrics (summary.json)."""
 
     d_px: float = Field(2.0, gt=0.0)
@@ -166,7 +166,7 @@ class ToleranceModel(_Model):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
 
-class LogModel(_Model):
+class LogModel(StrictModel):
     """``format``: plain MCAP, a ROS 2 bag directory or a ROS 1 .bag; ``storage``: the ROS 2
     bag's storage plugin (ignored by the other formats)."""
 
@@ -175,7 +175,7 @@ class LogModel(_Model):
     start_epoch_ns: int = Field(1_700_000_000_000_000_000, ge=0)
 
 
-class Scenario(_Model):
+class Scenario(StrictModel):
     """A whole experiment. See the README's scenario reference for every field."""
 
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
@@ -204,16 +204,7 @@ class Scenario(_Model):
 
     @model_validator(mode="after")
     def _shapes(self) -> "Scenario":
-        n, m = self.n_joints, 2 * self.tracker.n_markers
-        c = self.controller
-        _check_matrix("controller.J_a0", c.J_a0, (4, n))
-        _check_matrix("controller.J_x0", c.J_x0, (m, n))
-        _gain_matrix("controller.K_a", c.K_a, 4)
-        _gain_matrix("controller.K_x", c.K_x, m)
-        if c.k_r is not None and len(c.k_r) != n:
-            raise ValueError(f"controller.k_r: needs {n} values (one per controlled joint), got {len(c.k_r)}")
-        _per_row("estimator.rho_a", self.estimator.rho_a, 4, self.estimator.kind)
-        _per_row("estimator.rho_x", self.estimator.rho_x, m, self.estimator.kind)
+        check_servo_shapes(self.controller, self.estimator, self.n_joints, 2 * self.tracker.n_markers)
         for i, motion in enumerate(self.target.motions):
             if motion.end_s > self.duration_s:
                 raise ValueError(
@@ -226,13 +217,26 @@ class Scenario(_Model):
 
     # ---- conversions at the edge -------------------------------------------------------
     def K_a_matrix(self) -> np.ndarray:
-        return _gain_matrix("controller.K_a", self.controller.K_a, 4)
+        return gain_matrix("controller.K_a", self.controller.K_a, 4)
 
     def K_x_matrix(self) -> np.ndarray:
-        return _gain_matrix("controller.K_x", self.controller.K_x, 2 * self.tracker.n_markers)
+        return gain_matrix("controller.K_x", self.controller.K_x, 2 * self.tracker.n_markers)
 
 
-def _check_matrix(name: str, value: Matrix, shape: tuple[int, int]) -> None:
+def check_servo_shapes(c: ControllerModel, e: EstimatorModel, n: int, m: int) -> None:
+    """The controller's and estimator's numbers fit n controlled joints and m point
+    coordinates (ValueError naming the field otherwise)."""
+    check_matrix("controller.J_a0", c.J_a0, (4, n))
+    check_matrix("controller.J_x0", c.J_x0, (m, n))
+    gain_matrix("controller.K_a", c.K_a, 4)
+    gain_matrix("controller.K_x", c.K_x, m)
+    if c.k_r is not None and len(c.k_r) != n:
+        raise ValueError(f"controller.k_r: needs {n} values (one per controlled joint), got {len(c.k_r)}")
+    _per_row("estimator.rho_a", e.rho_a, 4, e.kind)
+    _per_row("estimator.rho_x", e.rho_x, m, e.kind)
+
+
+def check_matrix(name: str, value: Matrix, shape: tuple[int, int]) -> None:
     rows = len(value)
     cols = {len(r) for r in value}
     if rows != shape[0] or cols != {shape[1]}:
@@ -240,7 +244,7 @@ def _check_matrix(name: str, value: Matrix, shape: tuple[int, int]) -> None:
         raise ValueError(f"{name}: must be {shape[0]}x{shape[1]}, got {got}")
 
 
-def _gain_matrix(name: str, value: Any, size: int) -> np.ndarray:
+def gain_matrix(name: str, value: Any, size: int) -> np.ndarray:
     arr = np.asarray(value, float)
     if arr.ndim == 0:
         K = float(arr) * np.eye(size)
@@ -304,7 +308,7 @@ def apply_override(raw: dict[str, Any], assignment: str) -> None:
             node = seq[int(index)]
 
 
-def _format_error(source: str, exc: ValidationError) -> str:
+def format_validation_error(source: str, exc: ValidationError) -> str:
     err = exc.errors()[0]
     loc = ".".join(str(p) for p in err["loc"])
     msg = err["msg"].removeprefix("Value error, ")
@@ -323,7 +327,7 @@ def scenario_from_mapping(raw: Any, source: str = "<scenario>") -> Scenario:
     try:
         return Scenario.model_validate(raw)
     except ValidationError as exc:
-        raise ScenarioError(_format_error(source, exc)) from None
+        raise ScenarioError(format_validation_error(source, exc)) from None
 
 
 def load_raw(path: Path) -> dict[str, Any]:
