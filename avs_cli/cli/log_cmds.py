@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -75,20 +76,37 @@ def replay(
     plots: Annotated[Optional[Path], typer.Option("--plots", help="Write affine.png and points.png into DIR.")] = None,
     rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Write a rerun recording (.rrd).")] = None,
     spawn: Annotated[bool, typer.Option("--spawn", help="Open the rerun viewer.")] = False,
+    serve: Annotated[
+        bool, typer.Option("--serve", help="Serve the recording to a browser viewer on localhost until Ctrl-C.")
+    ] = False,
+    web_port: Annotated[int, typer.Option("--web-port", help="With --serve: the web viewer's port.")] = 9090,
+    grpc_port: Annotated[int, typer.Option("--grpc-port", help="With --serve: the recording's gRPC port.")] = 9876,
     start: Annotated[Optional[float], typer.Option("--start", help="Start [s from the first tick].")] = None,
     end: Annotated[Optional[float], typer.Option("--end", help="End [s from the first tick].")] = None,
     topics: Annotated[
         Optional[list[str]], typer.Option("--topics", help="Topics to replay (repeatable) [default: all].")
     ] = None,
 ) -> None:
-    """Replay a log as figures (--plots) or a rerun recording (--rrd, --spawn), on its simulated time."""
+    """Replay a log as figures (--plots) or a rerun recording (--rrd, --spawn, --serve), on its
+    simulated time."""
     _existing(log)
-    if plots is None and rrd is None and not spawn:
-        raise LogError("nothing to do: give --plots DIR, --rrd FILE or --spawn")
+    if plots is None and rrd is None and not spawn and not serve:
+        raise LogError("nothing to do: give --plots DIR, --rrd FILE, --spawn or --serve")
     selection = Selection.of(start, end, topics)
     if plots is not None:
         written = replay_plots(log, plots, selection)
         out.print("wrote " + ", ".join(str(p) for p in written))
-    if rrd is not None or spawn:
-        count = replay_rerun(log, rrd, selection, spawn=spawn)
+    if rrd is not None or spawn or serve:
+        ports = (grpc_port, web_port) if serve else None
+
+        def serving(url: str) -> None:
+            out.print(f"serving: open http://127.0.0.1:{web_port}/?url={url} (Ctrl-C to stop)")
+
+        count = replay_rerun(log, rrd, selection, spawn=spawn, serve_ports=ports, on_serve=serving)
         out.print(f"logged {count} ticks to rerun" + (f": {rrd}" if rrd is not None else ""))
+        if serve:
+            try:
+                while True:
+                    time.sleep(1.0)
+            except KeyboardInterrupt:
+                out.print("stopped serving")

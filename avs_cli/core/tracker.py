@@ -191,31 +191,47 @@ def register(image: np.ndarray, points: np.ndarray, config: TrackerConfig) -> Tr
     )
 
 
-def sad_surface(region: np.ndarray, template: np.ndarray, tile: np.ndarray) -> np.ndarray:
-    """Exact SAD (H - T + 1, W - T + 1) int32 of ``template`` (T, T) at every placement in
-    ``region`` (H, W), both uint8: element [dy, dx] = Σ |region[dy + r, dx + c] - template[r, c]|.
+def sad_surfaces(regions: np.ndarray, tiles: np.ndarray) -> np.ndarray:
+    """Exact SAD (P, H - T + 1, W - T + 1) int32 of P templates, each at every placement in its
+    own region: element [p, dy, dx] = Σ_{r, c < T} |regions[p, dy + r, dx + c] - template_p[r, c]|.
 
-    ``tile`` (≥ n, T²) uint8 holds the flattened template in each of its first
-    n = (H - T + 1)(W - T + 1) rows (see :func:`register`). Method: see the module docstring.
+    ``regions`` (P, H, W) uint8; ``tiles`` (P, ≥ n, T²) uint8 holds the flattened template p in
+    each of the first n = (H - T + 1)(W - T + 1) rows of ``tiles[p]`` (see :func:`register`).
+    Method: see the module docstring; all P templates share each of the four array operations.
     """
-    rows, cols = region.shape
-    side = template.shape[0]
+    count, rows, cols = regions.shape
+    area = tiles.shape[2]
+    side = math.isqrt(area)
     n_rows, n_cols = rows - side + 1, cols - side + 1
-    step_row, step_col = region.strides
-    # strips[dx, y, c] = region[y, dx + c]: one column strip per horizontal shift
+    n = n_rows * n_cols
+    regions = np.ascontiguousarray(regions)
+    step_p, step_row, step_col = regions.strides
+    # strips[p, dx, y, c] = regions[p, y, dx + c]: one column strip per horizontal shift; the
+    # default order "K" of np.array would keep the region's memory order, hence order="C"
     strips = np.array(
-        as_strided(region, (n_cols, rows, side), (step_col, step_row, step_col), writeable=False),
-        order="C",  # the default "K" would keep the region's memory order
-    )
-    # runs[dx, dy, r·T + c] = strips[dx, dy + r, c]: each strip is contiguous, so a placement is
-    # one run of T² bytes; np.array makes the fresh contiguous copy the in-place absdiff needs.
-    runs = np.array(
-        as_strided(strips, (n_cols, n_rows, side * side), (rows * side, side, 1), writeable=False),
+        as_strided(
+            regions,
+            (count, n_cols, rows, side),
+            (step_p, step_col, step_row, step_col),
+            writeable=False,
+        ),
         order="C",
-    ).reshape(n_cols * n_rows, side * side)
-    cv2.absdiff(runs, tile[: n_cols * n_rows], dst=runs)
+    )
+    # runs[p, dx, dy, r·T + c] = strips[p, dx, dy + r, c]: each strip is contiguous, so a
+    # placement is one run of T² bytes; np.array makes the fresh copy the in-place absdiff needs
+    runs = np.array(
+        as_strided(
+            strips,
+            (count, n_cols, n_rows, area),
+            (n_cols * rows * side, rows * side, side, 1),
+            writeable=False,
+        ),
+        order="C",
+    ).reshape(count * n, area)
+    # a view when tiles holds exactly n rows (a state registered with this search_px)
+    cv2.absdiff(runs, tiles[:, :n].reshape(count * n, area), dst=runs)
     sums = cv2.reduce(runs, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)
-    return sums.reshape(n_cols, n_rows).T
+    return sums.reshape(count, n_cols, n_rows).transpose(0, 2, 1)
 
 
 def _parabola_vertex(before: float, at: float, after: float) -> float:
@@ -227,25 +243,27 @@ def _parabola_vertex(before: float, at: float, after: float) -> float:
     return min(max(0.5 * (before - after) / curvature, -0.5), 0.5)
 
 
-def _match(
-    image: np.ndarray,
-    template: np.ndarray,
-    tile: np.ndarray,
-    centre: np.ndarray,
-    config: TrackerConfig,
-) -> tuple[np.ndarray, float] | None:
-    """Best match (2,) [px] (column, row) of the template centre and its SAD, searching integer
-    centres within ±search_px of ``centre`` (2,) int; None when no candidate fits the image."""
+def _window(
+    centre: np.ndarray, shape: tuple[int, int], config: TrackerConfig
+) -> tuple[int, int, int, int] | None:
+    """Search window ``(col_lo, col_hi, row_lo, row_hi)`` [px], inclusive, of integer template
+    centres within ±search_px of ``centre`` (2,) int, clipped so that the template stays in an
+    image of ``shape`` (rows, columns); None when no candidate fits the image."""
     half = config.template_px // 2
-    rows, cols = image.shape
+    rows, cols = shape
     col_lo = max(int(centre[0]) - config.search_px, half)
     col_hi = min(int(centre[0]) + config.search_px, cols - 1 - half)
     row_lo = max(int(centre[1]) - config.search_px, half)
     row_hi = min(int(centre[1]) + config.search_px, rows - 1 - half)
     if col_lo > col_hi or row_lo > row_hi:
         return None
-    region = image[row_lo - half : row_hi + half + 1, col_lo - half : col_hi + half + 1]
-    sad = sad_surface(region, template, tile)
+    return col_lo, col_hi, row_lo, row_hi
+
+
+def _best(sad: np.ndarray, config: TrackerConfig) -> tuple[int, int, float, float, float]:
+    """Minimum of the SAD surface ``sad`` (rows, columns): ``(column, row, sub_column, sub_row,
+    SAD)``, the integer position [samples] and its parabola refinements of the module docstring
+    (kept apart so that the caller adds them to the window corner in a fixed order)."""
     n_rows, n_cols = sad.shape
     best_row, best_col = divmod(int(np.argmin(sad)), n_cols)  # first minimum in row-major order
     sub_col = sub_row = 0.0
@@ -256,8 +274,7 @@ def _match(
             sub_col = _parabola_vertex(*sad[best_row, best_col - 1 : best_col + 2].tolist())
         if 0 < best_row < n_rows - 1:
             sub_row = _parabola_vertex(*sad[best_row - 1 : best_row + 2, best_col].tolist())
-    point = np.array([col_lo + best_col + sub_col, row_lo + best_row + sub_row])
-    return point, float(sad[best_row, best_col])
+    return best_col, best_row, sub_col, sub_row, float(sad[best_row, best_col])
 
 
 def track(
@@ -280,21 +297,35 @@ def track(
             "the tracker state was registered with another tracker.template_px or a smaller "
             "tracker.search_px: register with the same config"
         )
-    area = config.template_px * config.template_px
+    half = side // 2
+    span = 2 * config.search_px + side  # side of the region of an unclipped window
     count = state.templates.shape[0]
     points = state.positions.copy()
     scores = np.full(count, math.nan)
     lost = np.ones(count, dtype=bool)
     centres = np.rint(state.positions - state.offsets).astype(int)
-    for i in range(count):
-        found = _match(image, state.templates[i], state.tiles[i], centres[i], config)
-        if found is None:
+    # A clipped window's region fills the top-left corner of its slot; the placements beyond it
+    # see stale bytes and are cut off the SAD surface below, so every template shares one pass.
+    regions = np.empty((count, span, span), np.uint8)
+    windows = [_window(centre, image.shape, config) for centre in centres]
+    for i, window in enumerate(windows):
+        if window is not None:
+            col_lo, col_hi, row_lo, row_hi = window
+            block = image[row_lo - half : row_hi + half + 1, col_lo - half : col_hi + half + 1]
+            regions[i, : block.shape[0], : block.shape[1]] = block
+    sads = sad_surfaces(regions, state.tiles)
+    for i, window in enumerate(windows):
+        if window is None:
             continue
-        match, sad = found
-        scores[i] = sad / area
+        col_lo, col_hi, row_lo, row_hi = window
+        col, row, sub_col, sub_row, sad = _best(
+            sads[i, : row_hi - row_lo + 1, : col_hi - col_lo + 1], config
+        )
+        scores[i] = sad / (side * side)
         if scores[i] <= config.lost_score:
             lost[i] = False
-            points[i] = match + state.offsets[i]
+            # same additions, in the same order, as the reference: bit-identical points
+            points[i] = np.array([col_lo + col + sub_col, row_lo + row + sub_row]) + state.offsets[i]
     new_state = TrackerState(
         templates=state.templates,
         positions=points.copy(),

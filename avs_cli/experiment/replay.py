@@ -26,7 +26,7 @@ entity                         what                                             
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -147,8 +147,12 @@ def replay_rerun(
     rrd: Path | None = None,
     selection: Selection = Selection(),
     spawn: bool = False,
+    serve_ports: tuple[int, int] | None = None,
+    on_serve: Callable[[str], None] | None = None,
 ) -> int:
-    """Log the selected part of the log to rerun: into ``rrd`` and/or a spawned viewer.
+    """Log the selected part of the log to rerun: into ``rrd``, a spawned viewer, and/or
+    served to a browser viewer on localhost (``serve_ports`` = (gRPC port, web viewer port);
+    ``on_serve`` gets the recording's URL; the caller keeps the process alive to serve).
 
     Returns the number of ticks logged.
     """
@@ -160,6 +164,12 @@ def replay_rerun(
     recording = rr.RecordingStream(application_id="avs", recording_id=path.stem)
     if spawn:
         recording.spawn()
+    if serve_ports is not None:
+        grpc_port, web_port = serve_ports
+        url = recording.serve_grpc(grpc_port=grpc_port)
+        rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=url)
+        if on_serve is not None:
+            on_serve(url)
     if rrd is not None:
         recording.save(str(rrd))
     topics = selection.topics
@@ -172,7 +182,8 @@ def replay_rerun(
         _log_tick(rr, recording, tick, topics, half_template)
         count += 1
     recording.flush()
-    recording.disconnect()
+    if serve_ports is None:
+        recording.disconnect()
     return count
 
 

@@ -93,7 +93,7 @@ def rrd_contents(path: Path) -> dict[str, list[int]]:
 
 
 def test_replay_rrd_records_every_entity_over_the_selected_simulated_time(logs, tmp_path):
-    pytest.importorskip("rerun", reason="rerun-sdk not installed (pip install 'avs-cli[replay]')")
+    pytest.importorskip("rerun", reason="rerun-sdk not installed (a dependency of avs)")
     rrd = tmp_path / "run.rrd"
     result = runner.invoke(
         app, ["replay", str(logs["rosbag1"]), "--rrd", str(rrd), "--start", "0.1", "--end", "0.5"]
@@ -114,7 +114,7 @@ def test_replay_rrd_records_every_entity_over_the_selected_simulated_time(logs, 
 
 
 def test_replay_topics_selects_what_is_recorded(logs, tmp_path):
-    pytest.importorskip("rerun", reason="rerun-sdk not installed (pip install 'avs-cli[replay]')")
+    pytest.importorskip("rerun", reason="rerun-sdk not installed (a dependency of avs)")
     rrd = tmp_path / "images.rrd"
     result = runner.invoke(app, ["replay", str(logs["mcap"]), "--rrd", str(rrd), "--topics", "/camera/image"])
     assert result.exit_code == 0, result.output
@@ -249,3 +249,41 @@ def test_run_writes_the_log_format_it_is_asked_for(tmp_path, short_overrides, fm
     assert len(list(read_ticks(log))) == 15
     if storage:
         assert list(log.glob("*.db3"))
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_replay_serve_serves_a_web_viewer_on_localhost_until_interrupted(logs):
+    pytest.importorskip("rerun", reason="rerun-sdk not installed (a dependency of avs)")
+    import urllib.request
+
+    web, grpc = _free_port(), _free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from avs_cli.cli import main; main()", "replay", str(logs["mcap"]),
+         "--serve", "--web-port", str(web), "--grpc-port", str(grpc)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        lines = []
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            lines.append(line)
+            if "logged" in line or not line:
+                break
+        assert any(f"127.0.0.1:{web}" in line for line in lines), lines
+        with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as answer:
+            assert answer.status == 200
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    assert proc.returncode == 0
