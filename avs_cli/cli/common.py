@@ -9,6 +9,8 @@ from contextlib import contextmanager
 from typing import Any, Iterator
 
 import typer
+from rich import box
+from rich.markup import escape
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
@@ -51,26 +53,51 @@ def progress_bar(label: str, total: int, enabled: bool = True, unit: str = "tick
         yield lambda done, total_: progress.update(task, completed=done)
 
 
+def _short_phase(name: str) -> str:
+    """'2: translate up 0.2' -> '2 up 0.2' (the table must fit 80 columns)."""
+    head, _, rest = name.partition(": ")
+    words = rest.split()
+    if len(words) >= 3 and words[0] in ("translate", "rotate"):
+        return f"{head} {'rot ' if words[0] == 'rotate' else ''}{' '.join(words[1:])}"
+    return name
+
+
 def summary_table(summary: dict) -> Table:
+    """Per phase: peak errors, return time, checks (fits an 80-column terminal; the rest is in
+    summary.json)."""
     unit = summary.get("angle_unit", "deg")
-    table = Table(title=f"{summary.get('scenario', '')}: {summary.get('outcome', '')}", title_justify="left")
-    for col in ("phase", "peak |d_x| px", "peak |d_y| px", "peak |λ-1|", f"peak |φ| {unit}",
-                "peak point px", "return s", "own moves most", "clipped", "lost", "back"):
-        table.add_column(col, justify="right" if col != "phase" else "left")
+    table = Table(
+        title=(
+            escape(f"{summary.get('scenario', '')}: {summary.get('outcome', '')}\n"
+                   f"peaks per phase: d_x, d_y, pts [px], |λ-1|, φ [{unit}]; return time [s]; "
+                   "own: the motion's feature moved most")
+        ),
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        padding=(0, 1),
+        pad_edge=False,
+    )
+    for col in ("phase", "d_x", "d_y", "|λ-1|", "φ", "pts", "ret s", "own", "back"):
+        table.add_column(col, justify="left" if col == "phase" else "right", no_wrap=True)
     for p in summary.get("phases", []):
         ret = p.get("return_time_s")
         own = p.get("own_feature_moves_most")
         table.add_row(
-            p["name"],
+            _short_phase(p["name"]),
             f"{p['peak']['d_x']:.2f}",
             f"{p['peak']['d_y']:.2f}",
             f"{p['peak']['lambda']:.4f}",
-            f"{p['peak']['phi']:.3f}",
+            f"{p['peak']['phi']:.2f}",
             f"{p['peak_point_error_px']:.2f}",
             "-" if "return_time_s" not in p else ("never" if ret is None else f"{ret:.2f}"),
-            "-" if own is None else ("yes" if own else f"no ({p['most_moved_feature']})"),
-            str(p["commands_clipped"]),
-            str(p["tracker_losses"]),
+            "-" if own is None else ("yes" if own else f"no:{p['most_moved_feature'].replace('lambda', 'λ')}"),
             "[green]yes[/]" if p["back"] else "[red]no[/]",
         )
     return table
+
+
+def summary_footer(summary: dict) -> str:
+    """The counts the table leaves out."""
+    clipped = sum(p["commands_clipped"] for p in summary.get("phases", []))
+    lost = sum(p["tracker_losses"] for p in summary.get("phases", []))
+    return f"commands clipped: {clipped} ticks; ticks with a lost template: {lost}"

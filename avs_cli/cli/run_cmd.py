@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 import typer
 
 from avs_cli.cli import app
-from avs_cli.cli.common import console, expected_errors, out, progress_bar, summary_table
+from avs_cli.cli.common import console, expected_errors, out, progress_bar, summary_footer, summary_table
 from avs_cli.experiment.run import run_scenario
 from avs_cli.experiment.scenario import load_scenario
 
@@ -55,6 +55,7 @@ def run(
         result = run_scenario(s, out_dir, progress=progress, figures=not no_figures)
     if not quiet:
         out.print(summary_table(result.summary))
+        out.print(summary_footer(result.summary))
         verdict = "pass" if result.summary.get("paper_checks_pass") else "FAIL"
         out.print(f"paper checks: {verdict}    outputs: {out_dir}")
     if result.summary.get("first_tracker_loss_s") is not None:
