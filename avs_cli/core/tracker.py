@@ -22,14 +22,19 @@ differences) against each template is smallest. This module reproduces that:
   (an exact match cannot be improved on, and the parabola would dip below zero).
   ``score`` = SAD / T² is the mean absolute difference per pixel [grey levels].
 
-How the exact SAD is computed fast (tens of µs per 21×21 template and ±12 px window; the tests
-cross-check it against a brute-force SAD): one copy gathers, for every horizontal shift dx, the
-column strip ``region[:, dx:dx+T]`` into contiguous memory; in a strip every vertical shift is
-then one contiguous run of T² bytes, so a second copy (memcpy-speed, long runs) lays out all
-n = (2·search_px + 1)² placements as an (n, T²) array. ``cv2.absdiff`` against the template
-repeated n times (``TrackerState.tiles``, built once by :func:`register` so that no frame
-allocates it: fresh buffers of that size cost page faults that doubled the time) and a
-``cv2.reduce`` row sum then give every SAD in SIMD C.
+How the exact SAD is computed fast (the tests cross-check it, bit for bit, against a brute-force
+SAD): the P search regions are stacked into one (P, 2s+T, 2s+T) array (s = ``search_px``; a
+window clipped at the image border fills the top-left corner of its slot, and the placements
+that would see the unused bytes are cut off its SAD surface), so that every step below is one
+array operation for all templates. One copy gathers, for every horizontal shift dx, the column
+strip ``region[:, dx:dx+T]`` into contiguous memory; in a strip every vertical shift is then one
+contiguous run of T² bytes, so a second copy (memcpy-speed, long runs) lays out all P·n
+placements, n = (2s + 1)², as a (P·n, T²) array. ``cv2.absdiff`` against the templates repeated
+n times (``TrackerState.tiles``, built once by :func:`register` so that no frame allocates or
+fills it) and a ``cv2.reduce`` row sum then give every SAD in SIMD C. The two copies move whole
+runs (numpy void items, one memcpy each), and every array handed to OpenCV is C-contiguous:
+OpenCV can mis-read views whose rows overlap (with a leading axis of size 1 it takes them as
+continuous), so the placements are copied, never passed as such a view.
 
 Conventions: points are (column, row) [px] with the pixel-centre convention — the centre of
 pixel (0, 0) is at (0, 0). Images are 2-D ``uint8`` grey images, row-major (rows, columns).
@@ -45,7 +50,6 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from numpy.lib.stride_tricks import as_strided
 
 from avs_cli.errors import ServoError
 
@@ -155,6 +159,11 @@ def detect_markers(image: np.ndarray, config: TrackerConfig) -> np.ndarray:
     return points[np.argsort(angle, kind="stable")]
 
 
+def _tile_rows(config: TrackerConfig) -> int:
+    """Copies of each template in ``TrackerState.tiles``: one per search candidate."""
+    return (2 * config.search_px + 1) ** 2
+
+
 def register(image: np.ndarray, points: np.ndarray, config: TrackerConfig) -> TrackerState:
     """Cut the templates (P, T, T) centred at the rounded ``points`` (P, 2) [px] (column, row).
 
@@ -179,8 +188,7 @@ def register(image: np.ndarray, points: np.ndarray, config: TrackerConfig) -> Tr
             )
         templates.append(image[row - half : row + half + 1, col - half : col + half + 1].copy())
     stacked = np.stack(templates)
-    candidates = (2 * config.search_px + 1) ** 2
-    tiles = np.repeat(stacked.reshape(len(stacked), 1, -1), candidates, axis=1)
+    tiles = np.repeat(stacked.reshape(len(stacked), 1, -1), _tile_rows(config), axis=1)
     for array in (stacked, tiles):
         array.setflags(write=False)
     return TrackerState(
@@ -191,13 +199,26 @@ def register(image: np.ndarray, points: np.ndarray, config: TrackerConfig) -> Tr
     )
 
 
+def _copy_runs(
+    base: np.ndarray, shape: tuple[int, ...], strides: tuple[int, ...], length: int
+) -> np.ndarray:
+    """Fresh C-contiguous (*shape, length) uint8 copy of the runs of ``length`` bytes that start
+    at the byte offsets ``strides`` · index in the C-contiguous uint8 array ``base``.
+
+    The runs are copied as numpy void items of ``length`` bytes, one memcpy each: about twice as
+    fast as numpy's strided byte loops for the runs of 21 and 441 bytes of the defaults.
+    """
+    items = np.ndarray(shape, np.dtype((np.void, length)), buffer=base, strides=strides)
+    return np.array(items, order="C").view(np.uint8).reshape(*shape, length)
+
+
 def sad_surfaces(regions: np.ndarray, tiles: np.ndarray) -> np.ndarray:
     """Exact SAD (P, H - T + 1, W - T + 1) int32 of P templates, each at every placement in its
     own region: element [p, dy, dx] = Σ_{r, c < T} |regions[p, dy + r, dx + c] - template_p[r, c]|.
 
     ``regions`` (P, H, W) uint8; ``tiles`` (P, ≥ n, T²) uint8 holds the flattened template p in
     each of the first n = (H - T + 1)(W - T + 1) rows of ``tiles[p]`` (see :func:`register`).
-    Method: see the module docstring; all P templates share each of the four array operations.
+    Method: see the module docstring.
     """
     count, rows, cols = regions.shape
     area = tiles.shape[2]
@@ -206,29 +227,14 @@ def sad_surfaces(regions: np.ndarray, tiles: np.ndarray) -> np.ndarray:
     n = n_rows * n_cols
     regions = np.ascontiguousarray(regions)
     step_p, step_row, step_col = regions.strides
-    # strips[p, dx, y, c] = regions[p, y, dx + c]: one column strip per horizontal shift; the
-    # default order "K" of np.array would keep the region's memory order, hence order="C"
-    strips = np.array(
-        as_strided(
-            regions,
-            (count, n_cols, rows, side),
-            (step_p, step_col, step_row, step_col),
-            writeable=False,
-        ),
-        order="C",
-    )
+    # strips[p, dx, y, c] = regions[p, y, dx + c]: one column strip per horizontal shift
+    strips = _copy_runs(regions, (count, n_cols, rows), (step_p, step_col, step_row), side)
     # runs[p, dx, dy, r·T + c] = strips[p, dx, dy + r, c]: each strip is contiguous, so a
-    # placement is one run of T² bytes; np.array makes the fresh copy the in-place absdiff needs
-    runs = np.array(
-        as_strided(
-            strips,
-            (count, n_cols, n_rows, area),
-            (n_cols * rows * side, rows * side, side, 1),
-            writeable=False,
-        ),
-        order="C",
-    ).reshape(count * n, area)
-    # a view when tiles holds exactly n rows (a state registered with this search_px)
+    # placement is one run of T² bytes; the fresh copy is what the in-place absdiff needs
+    strip_steps = (n_cols * rows * side, rows * side, side)
+    runs = _copy_runs(strips, (count, n_cols, n_rows), strip_steps, area).reshape(count * n, area)
+    # a view when tiles holds exactly n rows per template (registered with this search_px),
+    # else a contiguous copy
     cv2.absdiff(runs, tiles[:, :n].reshape(count * n, area), dst=runs)
     sums = cv2.reduce(runs, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)
     return sums.reshape(count, n_cols, n_rows).transpose(0, 2, 1)
@@ -241,23 +247,6 @@ def _parabola_vertex(before: float, at: float, after: float) -> float:
     if curvature <= 0.0:
         return 0.0
     return min(max(0.5 * (before - after) / curvature, -0.5), 0.5)
-
-
-def _window(
-    centre: np.ndarray, shape: tuple[int, int], config: TrackerConfig
-) -> tuple[int, int, int, int] | None:
-    """Search window ``(col_lo, col_hi, row_lo, row_hi)`` [px], inclusive, of integer template
-    centres within ±search_px of ``centre`` (2,) int, clipped so that the template stays in an
-    image of ``shape`` (rows, columns); None when no candidate fits the image."""
-    half = config.template_px // 2
-    rows, cols = shape
-    col_lo = max(int(centre[0]) - config.search_px, half)
-    col_hi = min(int(centre[0]) + config.search_px, cols - 1 - half)
-    row_lo = max(int(centre[1]) - config.search_px, half)
-    row_hi = min(int(centre[1]) + config.search_px, rows - 1 - half)
-    if col_lo > col_hi or row_lo > row_hi:
-        return None
-    return col_lo, col_hi, row_lo, row_hi
 
 
 def _best(sad: np.ndarray, config: TrackerConfig) -> tuple[int, int, float, float, float]:
@@ -291,41 +280,42 @@ def track(
     """
     image = _check_image(image)
     side = config.template_px
-    candidates = (2 * config.search_px + 1) ** 2
-    if state.templates.shape[1:] != (side, side) or state.tiles.shape[1] < candidates:
+    if state.templates.shape[1:] != (side, side) or state.tiles.shape[1] < _tile_rows(config):
         raise ServoError(
             "the tracker state was registered with another tracker.template_px or a smaller "
             "tracker.search_px: register with the same config"
         )
-    half = side // 2
-    span = 2 * config.search_px + side  # side of the region of an unclipped window
+    half, reach = side // 2, config.search_px
+    span = 2 * reach + side  # side of the region of an unclipped window
     count = state.templates.shape[0]
     points = state.positions.copy()
     scores = np.full(count, math.nan)
     lost = np.ones(count, dtype=bool)
     centres = np.rint(state.positions - state.offsets).astype(int)
-    # A clipped window's region fills the top-left corner of its slot; the placements beyond it
-    # see stale bytes and are cut off the SAD surface below, so every template shares one pass.
+    # inclusive search windows (column, row) of template centres, clipped to the image
+    lows = np.maximum(centres - reach, half).tolist()
+    highs = np.minimum(centres + reach, np.array(image.shape[::-1]) - 1 - half).tolist()
     regions = np.empty((count, span, span), np.uint8)
-    windows = [_window(centre, image.shape, config) for centre in centres]
-    for i, window in enumerate(windows):
-        if window is not None:
-            col_lo, col_hi, row_lo, row_hi = window
+    found = []
+    for i, ((col_lo, row_lo), (col_hi, row_hi)) in enumerate(zip(lows, highs)):
+        if col_lo <= col_hi and row_lo <= row_hi:
             block = image[row_lo - half : row_hi + half + 1, col_lo - half : col_hi + half + 1]
             regions[i, : block.shape[0], : block.shape[1]] = block
-    sads = sad_surfaces(regions, state.tiles)
-    for i, window in enumerate(windows):
-        if window is None:
-            continue
-        col_lo, col_hi, row_lo, row_hi = window
+            found.append(i)
+    # one contiguous copy, so that the argmin and the parabola read small C arrays
+    sads = np.ascontiguousarray(sad_surfaces(regions, state.tiles))
+    for i in found:
+        (col_lo, row_lo), (col_hi, row_hi) = lows[i], highs[i]
         col, row, sub_col, sub_row, sad = _best(
             sads[i, : row_hi - row_lo + 1, : col_hi - col_lo + 1], config
         )
         scores[i] = sad / (side * side)
         if scores[i] <= config.lost_score:
             lost[i] = False
-            # same additions, in the same order, as the reference: bit-identical points
-            points[i] = np.array([col_lo + col + sub_col, row_lo + row + sub_row]) + state.offsets[i]
+            # (corner + integer) + sub-pixel, then the offset: this order keeps the points
+            # bit-identical to those of earlier runs (floats are not associative)
+            match = np.array([col_lo + col + sub_col, row_lo + row + sub_row])
+            points[i] = match + state.offsets[i]
     new_state = TrackerState(
         templates=state.templates,
         positions=points.copy(),

@@ -14,7 +14,7 @@ from avs_cli.core.tracker import (
     TrackerState,
     detect_markers,
     register,
-    sad_surface,
+    sad_surfaces,
     track,
 )
 from avs_cli.errors import ServoError
@@ -251,19 +251,21 @@ def test_a_second_frame_searches_around_the_last_position():
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
+    count=st.integers(1, 5),
     side=st.sampled_from([1, 3, 7, 21]),
     extra_rows=st.integers(0, 30),
     extra_cols=st.integers(0, 30),
 )
-def test_the_sad_surface_equals_a_brute_force_sad_on_random_images(
-    seed, side, extra_rows, extra_cols
+def test_the_sad_surfaces_equal_a_brute_force_sad_on_random_images(
+    seed, count, side, extra_rows, extra_cols
 ):
     rng = np.random.default_rng(seed)
-    region = rng.integers(0, 256, (side + extra_rows, side + extra_cols), dtype=np.uint8)
-    template = rng.integers(0, 256, (side, side), dtype=np.uint8)
-    tile = np.repeat(template.reshape(1, -1), (extra_rows + 1) * (extra_cols + 1), axis=0)
-    expected = brute_force_sad(region, template)
-    np.testing.assert_array_equal(sad_surface(region, template, tile), expected)
+    regions = rng.integers(0, 256, (count, side + extra_rows, side + extra_cols), dtype=np.uint8)
+    templates = rng.integers(0, 256, (count, side, side), dtype=np.uint8)
+    tiles = np.repeat(templates.reshape(count, 1, -1), (extra_rows + 1) * (extra_cols + 1), axis=1)
+    surfaces = sad_surfaces(regions, tiles)
+    for region, template, surface in zip(regions, templates, surfaces):
+        np.testing.assert_array_equal(surface, brute_force_sad(region, template))
 
 
 @settings(max_examples=30, deadline=None)
@@ -287,3 +289,83 @@ def test_the_picked_match_is_the_brute_force_minimum_sad_on_noisy_textured_image
         best_row, best_col = np.unravel_index(np.argmin(sad), sad.shape)
         np.testing.assert_array_equal(point, [col - reach + best_col, row - reach + best_row])
         assert score == sad.min() / template.size
+
+
+def reference_track(
+    state: TrackerState, image: np.ndarray, config: TrackerConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The module docstring, literally: brute-force SAD over each clipped window, first
+    row-major minimum, parabola per axis; the same float operations in the same order."""
+    half, reach = config.template_px // 2, config.search_px
+    rows, cols = image.shape
+    points = state.positions.copy()
+    scores = np.full(len(points), np.nan)
+    lost = np.ones(len(points), dtype=bool)
+    for i, (col, row) in enumerate(np.rint(state.positions - state.offsets).astype(int)):
+        col_lo, col_hi = max(col - reach, half), min(col + reach, cols - 1 - half)
+        row_lo, row_hi = max(row - reach, half), min(row + reach, rows - 1 - half)
+        if col_lo > col_hi or row_lo > row_hi:
+            continue
+        region = image[row_lo - half : row_hi + half + 1, col_lo - half : col_hi + half + 1]
+        sad = brute_force_sad(region, state.templates[i])
+        best_row, best_col = np.unravel_index(np.argmin(sad), sad.shape)
+        sub = [0.0, 0.0]
+        for axis, best, line in ((0, best_col, sad[best_row]), (1, best_row, sad[:, best_col])):
+            if config.subpixel and sad.min() > 0 and 0 < best < len(line) - 1:
+                before, at, after = (float(v) for v in line[best - 1 : best + 2])
+                curvature = before - 2.0 * at + after
+                if curvature > 0.0:
+                    sub[axis] = min(max(0.5 * (before - after) / curvature, -0.5), 0.5)
+        scores[i] = float(sad.min()) / config.template_px**2
+        if scores[i] <= config.lost_score:
+            lost[i] = False
+            match = np.array([col_lo + int(best_col) + sub[0], row_lo + int(best_row) + sub[1]])
+            points[i] = match + state.offsets[i]
+    return points, scores, lost
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    side=st.sampled_from([1, 3, 7, 21]),
+    reach=st.sampled_from([0, 1, 4, 12]),
+    subpixel=st.booleans(),
+)
+def test_track_is_bit_identical_to_the_brute_force_reference_also_at_borders_and_when_lost(
+    seed, side, reach, subpixel
+):
+    # Guards the batched SAD of track (one pass for all templates, clipped windows padded with
+    # stale bytes) against the docstring's definition, to the last bit of points and scores.
+    rng = np.random.default_rng(seed)
+    config = TrackerConfig(template_px=side, search_px=reach, subpixel=subpixel, lost_score=30.0)
+    size, half = 96, side // 2
+    base = cv2.GaussianBlur(rng.integers(0, 256, (size, size), dtype=np.uint8), (0, 0), 1.5)
+    inner = rng.uniform(half, size - 1 - half, (3, 2))
+    corners = np.array([[half + 1.2, half + 0.3], [size - 1.6 - half, size - 1.0 - half]])
+    state = register(base, np.vstack([inner, corners]), config)
+    state = TrackerState(  # one template whose whole window is outside the image
+        templates=np.concatenate([state.templates, state.templates[:1]]),
+        positions=np.vstack([state.positions, [[-50.0, 40.0]]]),
+        offsets=np.vstack([state.offsets, [[0.0, 0.0]]]),
+        tiles=np.concatenate([state.tiles, state.tiles[:1]]),
+    )
+    shift = np.float32([[1, 0, rng.uniform(-3, 3)], [0, 1, rng.uniform(-3, 3)]])
+    image = cv2.warpAffine(base, shift, (size, size), borderMode=cv2.BORDER_REFLECT)
+    image = np.clip(image + rng.integers(-30, 31, image.shape), 0, 255).astype(np.uint8)
+    _, points, scores, lost = track(state, image, config)
+    expected_points, expected_scores, expected_lost = reference_track(state, image, config)
+    assert points.tobytes() == expected_points.tobytes()
+    assert scores.tobytes() == expected_scores.tobytes()
+    np.testing.assert_array_equal(lost, expected_lost)
+    assert lost[-1] and np.isnan(scores[-1])
+
+
+def test_a_state_registered_with_a_wider_search_tracks_as_one_registered_with_this_search():
+    base = textured_base(seed=4)
+    points0 = np.array([[100.0, 100.0], [400.0, 120.0], [15.0, 410.0]])
+    config = TrackerConfig()
+    wide = register(view(base, 0, 0), points0, TrackerConfig(search_px=config.search_px + 3))
+    exact = register(view(base, 0, 0), points0, config)
+    image = view(base, 4, -3)
+    for got, expected in zip(track(wide, image, config)[1:], track(exact, image, config)[1:]):
+        np.testing.assert_array_equal(got, expected)
