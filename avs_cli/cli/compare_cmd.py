@@ -11,6 +11,7 @@ from rich.table import Table
 
 from avs_cli.cli import app
 from avs_cli.cli.common import expected_errors, out, progress_bar
+from avs_cli.errors import ScenarioError
 from avs_cli.experiment.compare import (
     compare_closed_loop,
     compare_offline,
@@ -22,7 +23,10 @@ from avs_cli.experiment.compare import (
 @app.command("compare")
 @expected_errors
 def compare_command(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML (ignored with --offline, which uses the log's).")],
+    scenario: Annotated[
+        Path | None,
+        typer.Argument(help="Scenario YAML (closed loop). With --offline the log's own scenario is used."),
+    ] = None,
     gains: Annotated[
         list[Path] | None,
         typer.Option("--gains", "-g", help="Gain file(s): YAML mapping of key paths to values, optional label. "
@@ -51,7 +55,13 @@ def compare_command(
     processes, or (--offline LOG) open-loop re-runs of one log. Writes compare.md, compare.csv,
     compare.json, overlay.png and (closed loop) each run's folder with its log."""
     # `--gains a.yaml b.yaml` puts b.yaml among the positional arguments: they are gain files too.
-    sets = gain_sets_from([*(gains or []), *(extra or [])], grid or [])
+    positional = [*(extra or [])]
+    if offline is not None and scenario is not None:
+        positional.insert(0, scenario)  # no scenario offline: `--gains a.yaml b.yaml` put b.yaml here
+        scenario = None
+    if offline is None and scenario is None:
+        raise ScenarioError("give a SCENARIO to compare closed loop, or --offline LOG to compare open loop")
+    sets = gain_sets_from([*(gains or []), *positional], grid or [])
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     if offline is not None:
         if out_dir is None:

@@ -58,3 +58,19 @@ def test_compare_runs_gain_files_in_parallel_and_a_diverging_run_is_a_result(tmp
 def test_compare_with_a_bad_grid_is_one_line_and_exit_2():
     line = one_line_error(runner.invoke(app, ["compare", PAPER, "--grid", "controller.K_a[0]=0.01,oops,"]))
     assert "--grid" in line
+
+
+def test_compare_offline_needs_no_scenario_and_says_open_loop(tiny_logs, tmp_path):
+    (tmp_path / "a.yaml").write_text("label: slow\ncontroller.K_a: [0.01, 0.01, 0.8, 1.5]\n")
+    (tmp_path / "b.yaml").write_text("label: fast\ncontroller.K_a: [0.1, 0.1, 0.8, 1.5]\n")
+    args = ["compare", "--offline", str(tiny_logs("eq14")), "--gains", str(tmp_path / "a.yaml"),
+            str(tmp_path / "b.yaml"), "--out", str(tmp_path / "off"), "--quiet"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "off" / "compare.json").read_text())
+    assert [g["label"] for g in doc["gain_sets"]] == ["slow", "fast"]
+    assert "open loop" in json.dumps(doc).lower()
+
+
+def test_compare_without_a_scenario_or_a_log_is_one_line_and_exit_2():
+    assert "give a SCENARIO" in one_line_error(runner.invoke(app, ["compare", "--grid", "controller.K_a[0]=0.1,0.2"]))
