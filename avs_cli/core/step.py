@@ -65,10 +65,9 @@ class ServoState:
     step: int
     tracker: trk.TrackerState
     points_desired: np.ndarray
-    origin: np.ndarray
     est_a: EstimatorState
     est_x: EstimatorState
-    #: X̃_d and its least-squares solver, factored once (x_d is fixed for the run)
+    #: X̃_d, its least-squares solver and the origin of X and X_d, factored once (x_d is fixed)
     affine: AffineModel
     x_prev: np.ndarray | None = None
     x_a_prev: np.ndarray | None = None
@@ -106,7 +105,6 @@ def initial_state(image: np.ndarray, params: ServoParams) -> ServoState:
         step=0,
         tracker=tracker_state,
         points_desired=desired,
-        origin=origin,
         est_a=initial_estimator(params.J_a0, params.estimator_a),
         est_x=initial_estimator(params.J_x0, params.estimator_x),
         affine=affine_model(desired, origin, params.features),

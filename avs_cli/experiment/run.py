@@ -105,7 +105,7 @@ def run_scenario(
                     timer.add("tracker", clock() - t0)
                     state, step = servo_update(state, tracked, params)
                 t1 = clock()
-                truth = truth_step(world, k, state.points_desired, state.origin, params.features, rad_per_unit)
+                truth = truth_step(world, k, state.affine, params.features, rad_per_unit)
                 names, position, velocity = world.joint_state()
                 tick = Tick(
                     stamp_ns=scenario.log.start_epoch_ns + k * period_ns,
