@@ -28,13 +28,12 @@ from avs_cli.logio.convert import (
     tick_from_messages,
     typestore,
 )
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
 
 #: The file that makes a directory a ROS 2 bag.
 ROSBAG2_METADATA: Final = "metadata.yaml"
-#: Metadata key of the scenario YAML in custom_data (the MCAP sink's key, too).
-SCENARIO_YAML_KEY: Final = "scenario_yaml"
 
 
 @contextmanager

@@ -20,6 +20,7 @@ from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
     TOPICS,
@@ -34,8 +35,6 @@ from avs_cli.logio.records import Tick
 
 #: Name of the MCAP metadata record with the run's key/value metadata.
 METADATA_NAME: Final = "avs"
-#: Metadata key holding the fully resolved scenario YAML (also sent on /avs/scenario).
-SCENARIO_YAML_KEY: Final = "scenario_yaml"
 #: Uncompressed chunk size [bytes]. A chunk reaches the disk only when complete, so this is
 #: what a killed run can lose: 1 MiB is ~4 ticks of 512x512 mono8, well under a second at 30 Hz.
 CHUNK_SIZE_BYTES: Final = 1024 * 1024
@@ -67,13 +66,7 @@ class McapSink:
     def __enter__(self) -> McapSink:
         if self._writer is not None:
             raise LogError(f"McapSink for {self._path} is already open")
-        for key, value in self._metadata.items():
-            if not isinstance(key, str) or not isinstance(value, str):
-                raise LogError(f"MCAP metadata must map str to str; {key!r} maps to {value!r}")
-        if SCENARIO_YAML_KEY not in self._metadata:
-            raise LogError(
-                f"MCAP metadata lacks {SCENARIO_YAML_KEY!r}: a log must carry its scenario"
-            )
+        checked_metadata("MCAP", self._metadata)
         typestore()  # build the CDR code now, not in the first tick's time budget
         try:
             self._stream = open(self._path, "wb")  # noqa: SIM115 - closed in __exit__
