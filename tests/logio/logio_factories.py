@@ -98,3 +98,25 @@ def build_tick(
         joint_unit="deg",
         angle_unit="deg",
     )
+
+
+#: Every log variant: name -> (format, rosbag2 storage, file name).
+VARIANTS = {
+    "mcap": ("mcap", "mcap", "run.mcap"),
+    "rosbag2-mcap": ("rosbag2", "mcap", "run_rosbag2"),
+    "rosbag2-sqlite3": ("rosbag2", "sqlite3", "run_rosbag2_sqlite3"),
+    "rosbag1": ("rosbag1", "mcap", "run.bag"),
+}
+
+
+def write_every_variant(folder, ticks) -> dict:
+    """One log of ``ticks`` per variant in ``folder``; variant -> path."""
+    from avs_cli.logio.sinks import open_sink
+
+    paths = {}
+    for variant, (fmt, storage, name) in VARIANTS.items():
+        paths[variant] = folder / name
+        with open_sink(fmt, paths[variant], METADATA, storage) as sink:
+            for tick in ticks:
+                sink.write(tick)
+    return paths

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from logio_factories import METADATA, build_tick
+from logio_factories import METADATA, VARIANTS, build_tick, write_every_variant
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -24,13 +24,6 @@ from avs_cli.logio.sinks import open_sink
 
 TICKS = 6
 EXTRA = "/rerun/step"
-#: (format, rosbag2 storage, file name)
-VARIANTS = {
-    "mcap": ("mcap", "mcap", "run.mcap"),
-    "rosbag2-mcap": ("rosbag2", "mcap", "run_rosbag2"),
-    "rosbag2-sqlite3": ("rosbag2", "sqlite3", "run_rosbag2_sqlite3"),
-    "rosbag1": ("rosbag1", "mcap", "run.bag"),
-}
 
 
 @pytest.fixture(scope="module")
@@ -48,13 +41,7 @@ def other_steps(ticks):
 @pytest.fixture(scope="module")
 def originals(tmp_path_factory, ticks) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("originals")
-    paths = {}
-    for variant, (fmt, storage, name) in VARIANTS.items():
-        paths[variant] = folder / name
-        with open_sink(fmt, paths[variant], METADATA, storage) as sink:
-            for tick in ticks:
-                sink.write(tick)
-    return paths
+    return write_every_variant(folder, ticks)
 
 
 @pytest.fixture(scope="module")

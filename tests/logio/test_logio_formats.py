@@ -18,7 +18,7 @@ import lz4.frame
 import numpy as np
 import pytest
 import yaml
-from logio_factories import METADATA, SCENARIO_YAML, build_tick
+from logio_factories import METADATA, SCENARIO_YAML, VARIANTS, build_tick, write_every_variant
 from rosbags.highlevel import AnyReader
 from test_logio_roundtrip import assert_same_tick
 
@@ -38,13 +38,6 @@ from avs_cli.logio.rosbag1_sink import roslz4_compress
 from avs_cli.logio.sinks import LOG_NAMES, SINKS, open_sink
 
 TICKS = 8
-#: (format, rosbag2 storage, file name)
-VARIANTS = {
-    "mcap": ("mcap", "mcap", "run.mcap"),
-    "rosbag2-mcap": ("rosbag2", "mcap", "run_rosbag2"),
-    "rosbag2-sqlite3": ("rosbag2", "sqlite3", "run_rosbag2_sqlite3"),
-    "rosbag1": ("rosbag1", "mcap", "run.bag"),
-}
 SYSTEM_PYTHON = "/usr/bin/python3"
 
 
@@ -57,13 +50,7 @@ def ticks():
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory, ticks) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("formats")
-    paths = {}
-    for variant, (fmt, storage, name) in VARIANTS.items():
-        paths[variant] = folder / name
-        with open_sink(fmt, paths[variant], METADATA, storage) as sink:
-            for tick in ticks:
-                sink.write(tick)
-    return paths
+    return write_every_variant(folder, ticks)
 
 
 def plain(message: Any) -> Any:
