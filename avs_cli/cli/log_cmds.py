@@ -14,7 +14,7 @@ from avs_cli.cli.common import expected_errors, out
 from avs_cli.errors import LogError
 from avs_cli.experiment.inspect import inspect_log
 from avs_cli.experiment.replay import Selection, replay_plots, replay_rerun
-from avs_cli.logio.recover import recover_mcap
+from avs_cli.logio.recover import recover_log
 
 LogArgument = Annotated[
     Path, typer.Argument(help="The log: a .mcap file, a ROS 2 bag directory or a ROS 1 .bag.")
@@ -62,10 +62,13 @@ def inspect(
 @expected_errors
 def recover(
     log: LogArgument,
-    out_path: Annotated[Path, typer.Option("--out", "-o", help="The complete copy to write (.mcap).")],
+    out_path: Annotated[
+        Path, typer.Option("--out", "-o", help="The complete copy to write (.mcap for MCAP, .bag for ROS 1).")
+    ],
 ) -> None:
-    """Write a complete copy (summary and footer) of a truncated MCAP log, e.g. of a killed run."""
-    copied = recover_mcap(_existing(log), out_path)
+    """Write a complete copy of a killed run's log: an MCAP with its summary and footer, or a
+    ROS 1 bag with its index (what `rosbag reindex` does)."""
+    copied = recover_log(_existing(log), out_path)
     out.print(f"wrote {out_path}: {copied} messages")
 
 

@@ -78,7 +78,7 @@ def _expected_ticks(raw: dict[str, Any]) -> int | None:
 def _ending(summary: LogSummary, ticks: int, expected: int | None) -> tuple[str, str]:
     if summary.truncated:
         return "truncated", (
-            f"no footer or summary (the run was killed); read up to its last complete chunk:"
+            f"no footer or index (the run was killed); read up to its last complete chunk:"
             f" {ticks} ticks. Most other readers refuse such a file: `avs recover` writes a"
             " complete copy"
         )

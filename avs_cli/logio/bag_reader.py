@@ -9,6 +9,7 @@ Tick from either.
 from __future__ import annotations
 
 from collections.abc import Iterator
+import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Final
@@ -28,6 +29,7 @@ from avs_cli.logio.convert import (
     tick_from_messages,
     typestore,
 )
+from avs_cli.logio import ros1_recover
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
@@ -38,17 +40,25 @@ ROSBAG2_METADATA: Final = "metadata.yaml"
 
 @contextmanager
 def open_bag(path: Path) -> Iterator[AnyReader]:
-    """An open AnyReader on the bag at ``path``; its failures become one-line LogErrors."""
-    try:
-        reader = AnyReader([Path(path)], default_typestore=typestore())
-        reader.open()
-    except Exception as error:  # rosbags raises AnyReaderError, ReaderError, KeyError, ...
-        hint = " (a killed ROS 1 run: try `rosbag reindex`)" if "index" in str(error) else ""
-        raise LogError(f"{path}: cannot read the bag: {error}{hint}") from error
-    try:
-        yield reader
-    finally:
-        reader.close()
+    """An open AnyReader on the bag at ``path``; its failures become one-line LogErrors.
+
+    A ROS 1 bag of a killed run (no index) is read through an indexed copy of its complete
+    chunks, made in a temporary folder (:mod:`.ros1_recover`).
+    """
+    with tempfile.TemporaryDirectory(prefix="avs-reindex-") as tmp:
+        target = Path(path)
+        if target.is_file() and ros1_recover.is_unindexed(target):
+            target = Path(tmp) / target.name
+            ros1_recover.reindex(path, target)
+        try:
+            reader = AnyReader([target], default_typestore=typestore())
+            reader.open()
+        except Exception as error:  # rosbags raises AnyReaderError, ReaderError, KeyError, ...
+            raise LogError(f"{path}: cannot read the bag: {error}") from error
+        try:
+            yield reader
+        finally:
+            reader.close()
 
 
 def _deserialize(reader: AnyReader, path: Path, data: bytes, topic: str, msgtype: str) -> Any:

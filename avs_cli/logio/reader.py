@@ -35,7 +35,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
-from avs_cli.logio import bag_reader
+from avs_cli.logio import bag_reader, ros1_recover
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
     TICK_TOPICS,
@@ -308,12 +308,13 @@ def _is_bag(path: str | Path) -> bool:
 
 
 def is_truncated(path: str | Path) -> bool:
-    """True when the log never got its footer (its run was killed): it ends at a cut.
+    """True when the log never got its footer or index (its run was killed): it ends at a cut.
 
-    Bags that open are finished (rosbags refuses an unindexed ROS 1 bag).
+    A ROS 1 bag is truncated when its header still says ``index_pos = 0``; a ROS 2 bag that
+    opens has its metadata.yaml (a killed MCAP-storage one is read as its MCAP file).
     """
     if _is_bag(path):
-        return False
+        return Path(path).is_file() and ros1_recover.is_unindexed(path)
     with _RecordScan(_mcap_file(path)) as scan:
         return not scan.has_footer()
 
@@ -460,7 +461,7 @@ def _bag_summary(path: Path, fmt: LogFormat) -> LogSummary:
         message_count=sum(count for _, _, count in topics),
         start_ns=start_ns,
         end_ns=end_ns,
-        truncated=False,
+        truncated=is_truncated(path),
         format=fmt,
     )
 

@@ -1,4 +1,5 @@
-"""A complete copy of a truncated MCAP log: what a killed run left, with summary and footer.
+"""A complete copy of a truncated log: what a killed run left, with summary and footer (MCAP)
+or index (ROS 1 bag, see :mod:`.ros1_recover`).
 
 Most MCAP readers need the summary section and footer a killed run never wrote. The copy holds
 every record the cut file holds whole (metadata, schemas, channels, messages of its complete
@@ -14,6 +15,7 @@ from mcap.well_known import Profile
 from mcap.writer import CompressionType, Writer
 
 from avs_cli.errors import LogError
+from avs_cli.logio import ros1_recover
 from avs_cli.logio.convert import REQUIRED_TICK_TOPICS, TICK_TOPICS
 from avs_cli.logio.mcap_sink import CHUNK_SIZE_BYTES
 from avs_cli.logio.reader import _mcap_file, _RecordScan, log_format
@@ -28,7 +30,7 @@ def recover_mcap(source: str | Path, destination: str | Path) -> int:
     """
     source, destination = Path(source), Path(destination)
     if log_format(source) != "mcap":
-        raise LogError(f"{source} is a finished bag; recover copies MCAP logs only")
+        raise LogError(f"{source} is a finished bag; recover copies MCAP logs and unfinished ROS 1 bags")
     mcap_source = _mcap_file(source)
     if destination.resolve() == mcap_source.resolve():
         raise LogError(f"recover would overwrite its input {source}; choose another --out")
@@ -80,3 +82,15 @@ def _complete_tick_stamps(path: Path) -> set[int]:
             if channel.topic in REQUIRED_TICK_TOPICS:
                 seen.setdefault(message.log_time, set()).add(channel.topic)
     return {stamp for stamp, topics in seen.items() if topics >= REQUIRED_TICK_TOPICS}
+
+
+def recover_log(source: str | Path, destination: str | Path) -> int:
+    """A complete copy of a killed run's log: an MCAP (or a ROS 2 bag's MCAP storage) through
+    :func:`recover_mcap`, an unindexed ROS 1 bag through :func:`~.ros1_recover.reindex`.
+    Returns the number of messages copied."""
+    source = Path(source)
+    if log_format(source) == "rosbag1":
+        if not ros1_recover.is_unindexed(source):
+            raise LogError(f"{source} is a finished ROS 1 bag (it has its index); nothing to recover")
+        return ros1_recover.reindex(source, destination)
+    return recover_mcap(source, destination)

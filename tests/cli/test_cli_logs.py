@@ -205,18 +205,19 @@ def test_recover_refuses_to_overwrite_its_input(cut_log):
     assert "overwrite its input" in one_line_error(runner.invoke(app, ["recover", str(cut), "--out", str(cut)]))
 
 
-def test_a_run_killed_half_way_can_be_inspected_replayed_and_recovered(tmp_path, short_overrides):
+@pytest.mark.parametrize(("fmt", "fixed_name"), [("mcap", "fixed.mcap"), ("rosbag1", "fixed.bag")])
+def test_a_run_killed_half_way_can_be_inspected_replayed_and_recovered(tmp_path, short_overrides, fmt, fixed_name):
     out = tmp_path / "killed"
     overrides = [o for o in short_overrides if not o.startswith("duration_s")] + ["duration_s=60"]
     args = [sys.executable, "-c", "from avs_cli.cli import main; main()", "run", str(PAPER),
-            "--quiet", "--no-figures", "--out", str(out)]
+            "--quiet", "--no-figures", "--out", str(out), "--log-format", fmt]
     for o in overrides:
         args += ["--set", o]
     process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    log = out / "log.mcap"
+    log = out / FORMATS[fmt]
     try:
         deadline = time.monotonic() + 40.0
-        # two 1 MiB chunks (compressed) on disk: ~80 ticks at 160x160
+        # a few 1 MiB chunks (compressed) on disk: ~80 ticks at 160x160
         while time.monotonic() < deadline and (not log.exists() or log.stat().st_size < 250_000):
             assert process.poll() is None, "the run ended before it could be killed"
             time.sleep(0.05)
@@ -230,9 +231,11 @@ def test_a_run_killed_half_way_can_be_inspected_replayed_and_recovered(tmp_path,
     result = runner.invoke(app, ["replay", str(log), "--plots", str(tmp_path / "figs")])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "figs" / "affine.png").exists()
-    result = runner.invoke(app, ["recover", str(log), "--out", str(tmp_path / "fixed.mcap")])
+    fixed = tmp_path / fixed_name
+    result = runner.invoke(app, ["recover", str(log), "--out", str(fixed)])
     assert result.exit_code == 0, result.output
-    assert len(list(read_ticks(tmp_path / "fixed.mcap"))) == len(list(read_ticks(log))) > 40
+    assert not is_truncated(fixed)
+    assert len(list(read_ticks(fixed))) == len(list(read_ticks(log))) > 40
 
 
 @pytest.mark.parametrize(("fmt", "storage"), [("rosbag2", "sqlite3"), ("rosbag1", None)])
