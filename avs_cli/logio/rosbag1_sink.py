@@ -24,7 +24,8 @@ from rosbags.rosbag1 import Writer
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, BagSinkBase
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
+from avs_cli.logio.sink import SinkBase
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
     Serialized,
@@ -53,7 +54,7 @@ def roslz4_compress(data: bytes) -> bytes:
     )
 
 
-class Rosbag1Sink(BagSinkBase):
+class Rosbag1Sink(SinkBase):
     """Writes ticks to a ROS 1 bag; a context manager (see :class:`LogSink`).
 
     The constructor only stores its arguments; ``__enter__`` creates the bag (replacing a

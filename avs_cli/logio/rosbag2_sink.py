@@ -39,7 +39,8 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlu
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, BagSinkBase
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
+from avs_cli.logio.sink import SinkBase
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
     Serialized,
@@ -81,7 +82,7 @@ def offered_qos(topic: str) -> Qos:
     )
 
 
-class Rosbag2Sink(BagSinkBase):
+class Rosbag2Sink(SinkBase):
     """Writes ticks to a ROS 2 bag directory; a context manager (see :class:`LogSink`).
 
     The constructor only stores its arguments; ``__enter__`` creates the bag (replacing a

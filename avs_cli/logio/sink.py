@@ -1,13 +1,17 @@
-"""The seam every log format plugs into: a context manager that takes one Tick at a time."""
+"""The seam every log format plugs into: a context manager that takes one Tick at a time, and
+the lifecycle all three sinks share."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from pathlib import Path
 from types import TracebackType
 from typing import Protocol
 
 from avs_cli.core.records import ServoStep
-from avs_cli.logio.convert import Serialized
+from avs_cli.errors import LogError
+from avs_cli.logio.bag_common import checked_metadata, replace_previous_log
+from avs_cli.logio.convert import TOPIC_SCENARIO, TOPICS, Serialized
 from avs_cli.logio.records import Tick
 
 
@@ -36,3 +40,122 @@ class LogSink(Protocol):
         exc: BaseException | None,
         traceback: TracebackType | None,
     ) -> None: ...
+
+
+class SinkBase:
+    """The lifecycle every sink shares (a :class:`LogSink`).
+
+    The constructor only stores its arguments; ``__enter__`` replaces a previous log at the
+    path, opens the format's writer (:meth:`_open_writer`: anything with
+    ``write(connection, stamp_ns, data)`` and ``close()``) and adds our connections;
+    ``__exit__`` always finishes the log and never masks the error that ended the ``with``
+    block. The scenario goes out once, before the first message, at that message's stamp.
+    Subclasses provide :meth:`_open_writer`, :meth:`_connect`, :meth:`_scenario_message`,
+    :meth:`_tick_messages` and :meth:`_step_message`.
+    """
+
+    KIND: str = "log"
+
+    def __init__(self, path: str | Path, metadata: Mapping[str, str]) -> None:
+        self._path = Path(path)
+        self._metadata = dict(metadata)
+        self._writer = None
+        self._connections: dict = {}
+        self._scenario_written = False
+        #: ticks written so far (ROS 1 headers carry it as ``seq``)
+        self._seq = 0
+
+    # -- what each format provides -------------------------------------------------------
+    def _open_writer(self, metadata: dict[str, str]):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _connect(self, writer, topic: str, msgtype: str):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _scenario_message(self, stamp_ns: int):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _tick_messages(self, tick):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _step_message(self, topic: str, tick, step):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # -- the shared lifecycle ------------------------------------------------------------
+    def __enter__(self):
+        if self._writer is not None:
+            raise LogError(f"{type(self).__name__} for {self._path} is already open")
+        metadata = checked_metadata(self.KIND, self._metadata)
+        try:
+            replace_previous_log(self._path)
+            writer = self._open_writer(metadata)
+            for topic, msgtype in TOPICS.items():
+                self._connect(writer, topic, msgtype)
+        except OSError as error:
+            raise LogError(f"cannot create log {self._path}: {error.strerror}") from error
+        except LogError:
+            raise
+        except Exception as error:  # rosbags raises its own WriterError
+            raise LogError(f"cannot create log {self._path}: {error}") from error
+        self._writer = writer
+        return self
+
+    def _open(self, method: str):
+        if self._writer is None:
+            raise LogError(f"{type(self).__name__}.{method} called outside the sink's with block ({self._path})")
+        return self._writer
+
+    def write(self, tick) -> None:
+        """Append one tick: image, joint states, TF, servo step and truth, all at its stamp."""
+        writer = self._open("write")
+        messages = self._tick_messages(tick)
+        self._ensure_scenario(writer, tick.stamp_ns)
+        for message in messages:
+            self._add(writer, message)
+        self._seq += 1
+
+    def write_step(self, topic: str, tick, step) -> None:
+        """Append ``step`` as a ServoStep on the extra topic ``topic`` (see McapSink.write_step)."""
+        writer = self._open("write_step")
+        message = self._step_message(topic, tick, step)
+        self._ensure_scenario(writer, tick.stamp_ns)
+        self._add(writer, message)
+
+    def write_recorded(self, messages: Iterable[Serialized]) -> None:
+        """Append the messages of one tick read from another log of this format, bytes
+        unchanged; ``/avs/scenario`` is skipped (this log writes its own)."""
+        writer = self._open("write_recorded")
+        for message in messages:
+            if message.topic == TOPIC_SCENARIO:
+                continue
+            self._ensure_scenario(writer, message.stamp_ns)
+            self._add(writer, message)
+        self._seq += 1
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return
+        try:
+            self._ensure_scenario(writer, 0)
+            writer.close()
+        except Exception as error:  # OSError, rosbags' WriterError, our LogError
+            # Don't mask the error that ended the with block; report ours only if it's the first.
+            if exc is None:
+                raise LogError(f"cannot finish log {self._path}: {error}") from error
+
+    def _ensure_scenario(self, writer, stamp_ns: int) -> None:
+        if not self._scenario_written:
+            self._scenario_written = True
+            self._add(writer, self._scenario_message(stamp_ns))
+
+    def _add(self, writer, message: Serialized) -> None:
+        try:
+            writer.write(self._connect(writer, message.topic, message.msgtype), message.stamp_ns, message.data)
+        except OSError as error:
+            raise LogError(f"cannot write log {self._path}: {error.strerror}") from error
