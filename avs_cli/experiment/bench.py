@@ -14,7 +14,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 from avs_cli.experiment.run import StageTimer, run_scenario
 from avs_cli.experiment.scenario import Scenario

@@ -16,19 +16,13 @@ from typing import IO, Final
 
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 
-from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.convert import (
     Serialized,
-    serialize_scenario,
-    serialize_step,
-    serialize_tick,
     typestore,
 )
 from avs_cli.logio.mcap_writer import ChunkedMcapWriter
-from avs_cli.logio.records import Tick
 from avs_cli.logio.sink import SinkBase
 
 #: Name of the MCAP metadata record with the run's key/value metadata.
@@ -80,15 +74,6 @@ class McapSink(SinkBase):
         typestore()  # build the CDR code now, not in the first tick's time budget
         self._schema_ids = {}
         return _McapFile(self._path, metadata)
-
-    def _tick_messages(self, tick: Tick) -> list[Serialized]:
-        return serialize_tick(tick)
-
-    def _step_message(self, topic: str, tick: Tick, step: ServoStep) -> Serialized:
-        return serialize_step(topic, tick, step)
-
-    def _scenario_message(self, stamp_ns: int) -> Serialized:
-        return serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns)
 
     def _connect(self, writer: _McapFile, topic: str, msgtype: str) -> int:
         """The channel id of ``topic``, registering it (and its schema) on first use."""

@@ -46,7 +46,8 @@ from avs_cli.logio.convert import (
     servo_step_from_message,
     tick_from_messages,
 )
-from avs_cli.logio.mcap_sink import METADATA_NAME, SCENARIO_YAML_KEY
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
+from avs_cli.logio.mcap_sink import METADATA_NAME
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
 

@@ -36,21 +36,14 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 
-from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.sink import SinkBase
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
-    Serialized,
-    serialize_scenario,
-    serialize_step,
-    serialize_tick,
     typestore,
 )
 from avs_cli.logio.mcap_writer import DEFAULT_ZSTD_LEVEL
-from avs_cli.logio.records import Tick
 
 Storage = Literal["mcap", "sqlite3"]
 
@@ -118,15 +111,6 @@ class Rosbag2Sink(SinkBase):
                 level=DEFAULT_ZSTD_LEVEL
             ).compress
         return writer
-
-    def _tick_messages(self, tick: Tick) -> list[Serialized]:
-        return serialize_tick(tick)
-
-    def _step_message(self, topic: str, tick: Tick, step: ServoStep) -> Serialized:
-        return serialize_step(topic, tick, step)
-
-    def _scenario_message(self, stamp_ns: int) -> Serialized:
-        return serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns)
 
     def _connect(self, writer: Writer, topic: str, msgtype: str) -> Connection:
         """The connection of ``topic``, added on first use."""

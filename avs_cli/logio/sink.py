@@ -10,8 +10,15 @@ from typing import Protocol
 
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
-from avs_cli.logio.bag_common import checked_metadata, replace_previous_log
-from avs_cli.logio.convert import TOPIC_SCENARIO, TOPICS, Serialized
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata, replace_previous_log
+from avs_cli.logio.convert import (
+    TOPIC_SCENARIO,
+    TOPICS,
+    Serialized,
+    serialize_scenario,
+    serialize_step,
+    serialize_tick,
+)
 from avs_cli.logio.records import Tick
 
 
@@ -50,8 +57,8 @@ class SinkBase:
     ``write(connection, stamp_ns, data)`` and ``close()``) and adds our connections;
     ``__exit__`` always finishes the log and never masks the error that ended the ``with``
     block. The scenario goes out once, before the first message, at that message's stamp.
-    Subclasses provide :meth:`_open_writer`, :meth:`_connect`, :meth:`_scenario_message`,
-    :meth:`_tick_messages` and :meth:`_step_message`.
+    Subclasses provide :meth:`_open_writer` and :meth:`_connect`; messages are CDR unless a
+    subclass overrides :meth:`_scenario_message`, :meth:`_tick_messages`, :meth:`_step_message`.
     """
 
     KIND: str = "log"
@@ -72,14 +79,15 @@ class SinkBase:
     def _connect(self, writer, topic: str, msgtype: str):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _scenario_message(self, stamp_ns: int):  # pragma: no cover - abstract
-        raise NotImplementedError
+    # CDR, as MCAP and ROS 2 bags hold it; the ROS 1 sink overrides these three
+    def _scenario_message(self, stamp_ns: int) -> Serialized:
+        return serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns)
 
-    def _tick_messages(self, tick):  # pragma: no cover - abstract
-        raise NotImplementedError
+    def _tick_messages(self, tick: Tick) -> list[Serialized]:
+        return serialize_tick(tick)
 
-    def _step_message(self, topic: str, tick, step):  # pragma: no cover - abstract
-        raise NotImplementedError
+    def _step_message(self, topic: str, tick: Tick, step: ServoStep) -> Serialized:
+        return serialize_step(topic, tick, step)
 
     # -- the shared lifecycle ------------------------------------------------------------
     def __enter__(self):
