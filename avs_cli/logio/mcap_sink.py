@@ -75,19 +75,13 @@ class McapSink(SinkBase):
         self._schema_ids = {}
         return _McapFile(self._path, metadata)
 
-    def _connect(self, writer: _McapFile, topic: str, msgtype: str) -> int:
-        """The channel id of ``topic``, registering it (and its schema) on first use."""
-        if topic not in self._connections:
-            if msgtype not in msgs.SCHEMAS:
-                raise LogError(f"{self._path}: no message definition for {msgtype} ({topic})")
-            if msgtype not in self._schema_ids:
-                self._schema_ids[msgtype] = writer.mcap.register_schema(
-                    msgtype, SchemaEncoding.ROS2, msgs.SCHEMAS[msgtype].encode()
-                )
-            self._connections[topic] = writer.mcap.register_channel(
-                topic, MessageEncoding.CDR, self._schema_ids[msgtype]
+    def _new_connection(self, writer: _McapFile, topic: str, msgtype: str) -> int:
+        """A channel id for ``topic``, registering its schema on first use."""
+        if msgtype not in self._schema_ids:
+            self._schema_ids[msgtype] = writer.mcap.register_schema(
+                msgtype, SchemaEncoding.ROS2, msgs.SCHEMAS[msgtype].encode()
             )
-        return self._connections[topic]
+        return writer.mcap.register_channel(topic, MessageEncoding.CDR, self._schema_ids[msgtype])
 
     def _add(self, writer: _McapFile, message: Serialized) -> None:
         try:

@@ -22,7 +22,6 @@ from rosbags.interfaces import Connection
 from rosbags.rosbag1 import Writer
 
 from avs_cli.core.records import ServoStep
-from avs_cli.errors import LogError
 from avs_cli.logio import msgs
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.sink import SinkBase
@@ -90,16 +89,11 @@ class Rosbag1Sink(SinkBase):
         message = store.types[msgs.STRING_TYPE](data=self._metadata[SCENARIO_YAML_KEY])
         return Serialized(TOPIC_SCENARIO, msgs.STRING_TYPE, store.serialize_ros1(message, msgs.STRING_TYPE), stamp_ns)
 
-    def _connect(self, writer: Writer, topic: str, msgtype: str) -> Connection:
-        """The connection of ``topic``, added on first use."""
-        if topic not in self._connections:
-            if msgtype not in msgs.SCHEMAS:
-                raise LogError(f"{self._path}: no message definition for {msgtype} ({topic})")
-            self._connections[topic] = writer.add_connection(
-                topic,
-                msgtype,
-                typestore=ros1_typestore(),
-                callerid=CALLER_ID,
-                latching=1 if msgtype == msgs.STRING_TYPE else None,
-            )
-        return self._connections[topic]
+    def _new_connection(self, writer: Writer, topic: str, msgtype: str) -> Connection:
+        return writer.add_connection(
+            topic,
+            msgtype,
+            typestore=ros1_typestore(),
+            callerid=CALLER_ID,
+            latching=1 if msgtype == msgs.STRING_TYPE else None,
+        )

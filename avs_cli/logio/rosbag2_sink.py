@@ -112,16 +112,11 @@ class Rosbag2Sink(SinkBase):
             ).compress
         return writer
 
-    def _connect(self, writer: Writer, topic: str, msgtype: str) -> Connection:
-        """The connection of ``topic``, added on first use."""
-        if topic not in self._connections:
-            if msgtype not in msgs.SCHEMAS:
-                raise LogError(f"{self._path}: no message definition for {msgtype} ({topic})")
-            self._connections[topic] = writer.add_connection(
-                topic,
-                msgtype,
-                msgdef=msgs.SCHEMAS[msgtype],
-                rihs01=typestore().hash_rihs01(msgtype),
-                offered_qos_profiles=[offered_qos(topic)],
-            )
-        return self._connections[topic]
+    def _new_connection(self, writer: Writer, topic: str, msgtype: str) -> Connection:
+        return writer.add_connection(
+            topic,
+            msgtype,
+            msgdef=msgs.SCHEMAS[msgtype],
+            rihs01=typestore().hash_rihs01(msgtype),
+            offered_qos_profiles=[offered_qos(topic)],
+        )

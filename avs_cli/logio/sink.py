@@ -10,6 +10,7 @@ from typing import Protocol
 
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
+from avs_cli.logio import msgs
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata, replace_previous_log
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
@@ -57,7 +58,7 @@ class SinkBase:
     ``write(connection, stamp_ns, data)`` and ``close()``) and adds our connections;
     ``__exit__`` always finishes the log and never masks the error that ended the ``with``
     block. The scenario goes out once, before the first message, at that message's stamp.
-    Subclasses provide :meth:`_open_writer` and :meth:`_connect`; messages are CDR unless a
+    Subclasses provide :meth:`_open_writer` and :meth:`_new_connection`; messages are CDR unless a
     subclass overrides :meth:`_scenario_message`, :meth:`_tick_messages`, :meth:`_step_message`.
     """
 
@@ -76,8 +77,17 @@ class SinkBase:
     def _open_writer(self, metadata: dict[str, str]):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _connect(self, writer, topic: str, msgtype: str):  # pragma: no cover - abstract
+    def _new_connection(self, writer, topic: str, msgtype: str):  # pragma: no cover - abstract
+        """Register ``topic`` with the format's writer; returns what ``_add`` writes to."""
         raise NotImplementedError
+
+    def _connect(self, writer, topic: str, msgtype: str):
+        """The connection of ``topic``, added on first use (only types we have definitions of)."""
+        if topic not in self._connections:
+            if msgtype not in msgs.SCHEMAS:
+                raise LogError(f"{self._path}: no message definition for {msgtype} ({topic})")
+            self._connections[topic] = self._new_connection(writer, topic, msgtype)
+        return self._connections[topic]
 
     # CDR, as MCAP and ROS 2 bags hold it; the ROS 1 sink overrides these three
     def _scenario_message(self, stamp_ns: int) -> Serialized:
