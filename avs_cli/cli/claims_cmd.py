@@ -10,7 +10,6 @@ import typer
 from avs_cli.cli import app
 from avs_cli.cli.common import expected_errors, out, progress_bar
 from avs_cli.errors import ScenarioError
-from avs_cli.experiment.claims import make_claims_page
 
 COMMAND = "avs claims"
 
@@ -30,6 +29,8 @@ def claims_command(
     """Run points only (eq. 5) against affine + points (eq. 14) over the study's gains, closed
     loop on the paper's target path, and write OUT/README.md with the table, figures and a
     plain verdict on the paper's claim."""
+    from avs_cli.experiment.claims import make_claims_page  # lazy (see avs_cli.cli)
+
     gain_files = sorted((spec / "gains").glob("*.yaml"))
     if not gain_files:
         raise ScenarioError(f"{spec}: no gain files under gains/")

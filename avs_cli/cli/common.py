@@ -1,4 +1,8 @@
-"""Shared CLI pieces: the error wrapper, progress bars, the summary table."""
+"""Shared CLI pieces: the error wrapper, progress bars, the summary table.
+
+rich is imported on first use (``out.print``, a progress bar, a table), not at import: ``avs
+--help`` must not pay for it (see :mod:`avs_cli.cli`).
+"""
 
 from __future__ import annotations
 
@@ -6,19 +10,34 @@ import functools
 import sys
 from collections.abc import Callable
 from contextlib import contextmanager
-from typing import Any, Iterator
+from typing import TYPE_CHECKING, Any, Iterator
 
 import typer
-from rich import box
-from rich.markup import escape
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-from rich.table import Table
 
 from avs_cli.errors import AvsError
 
-console = Console(stderr=True)
-out = Console()
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+
+
+class _LazyConsole:
+    """A rich Console made on first use (``console.print(...)``)."""
+
+    def __init__(self, **options: Any) -> None:
+        self._options = options
+        self._console: Console | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        if self._console is None:
+            from rich.console import Console
+
+            self._console = Console(**self._options)
+        return getattr(self._console, name)
+
+
+console: Console = _LazyConsole(stderr=True)  # type: ignore[assignment]
+out: Console = _LazyConsole()  # type: ignore[assignment]
 
 
 def expected_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -40,6 +59,8 @@ def progress_bar(label: str, total: int, enabled: bool = True, unit: str = "tick
     if not enabled or not sys.stderr.isatty():
         yield lambda done, total_: None
         return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -65,6 +86,10 @@ def _short_phase(name: str) -> str:
 def summary_table(summary: dict) -> Table:
     """Per phase: peak errors, return time, checks (fits an 80-column terminal; the rest is in
     summary.json)."""
+    from rich import box
+    from rich.markup import escape
+    from rich.table import Table
+
     unit = summary.get("angle_unit", "deg")
     table = Table(
         title=(
@@ -101,3 +126,22 @@ def summary_footer(summary: dict) -> str:
     clipped = sum(p["commands_clipped"] for p in summary.get("phases", []))
     lost = sum(p["tracker_losses"] for p in summary.get("phases", []))
     return f"commands clipped: {clipped} ticks; ticks with a lost template: {lost}"
+
+
+def _fmt_value(v: object) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v).lower() if isinstance(v, bool) else str(v)
+
+
+def expectation_lines(summary: dict) -> list[str]:
+    """One line per expectation (value and margin), then the count; or that there are none."""
+    records = summary.get("expectations") or []
+    if not records:
+        return ["expectations: none declared (no pass/fail verdict; add an expect: block)"]
+    lines = []
+    for r in records:
+        margin = "" if r.get("margin") is None else f", margin {r['margin']:.4g}"
+        mark = "pass" if r["pass"] else "FAIL"
+        lines.append(f"  {mark}  {r['expect']}   (value {_fmt_value(r.get('value'))}{margin})")
+    failed = sum(not r["pass"] for r in records)
+    lines.append(f"expectations: {len(records) - failed} of {len(records)} hold" + (f", {failed} FAIL" if failed else ""))
+    return lines

@@ -7,17 +7,10 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
 from avs_cli.cli import app
 from avs_cli.cli.common import expected_errors, out, progress_bar
 from avs_cli.errors import ScenarioError
-from avs_cli.experiment.compare import (
-    compare_closed_loop,
-    compare_offline,
-    gain_sets_from,
-    validate,
-)
 
 
 @app.command("compare")
@@ -54,6 +47,13 @@ def compare_command(
     """Compare gain sets: closed-loop runs of the same scenario and seed in parallel worker
     processes, or (--offline LOG) open-loop re-runs of one log. Writes compare.md, compare.csv,
     compare.json, overlay.png and (closed loop) each run's folder with its log."""
+    from avs_cli.experiment.compare import (  # lazy (see avs_cli.cli)
+        compare_closed_loop,
+        compare_offline,
+        gain_sets_from,
+        validate,
+    )
+
     # `--gains a.yaml b.yaml` puts b.yaml among the positional arguments: they are gain files too.
     positional = [*(extra or [])]
     if offline is not None and scenario is not None:
@@ -75,6 +75,8 @@ def compare_command(
         with progress_bar(f"avs compare {scenarios[0].name}", len(sets), enabled=not quiet, unit="runs") as progress:
             rows = compare_closed_loop(scenario, sets, out_dir, base=set_ or [], jobs=jobs, progress=progress)
     if not quiet:
+        from rich.table import Table
+
         mode = "OPEN LOOP" if offline is not None else "closed loop"
         table = Table(title=f"avs compare ({mode})", title_justify="left")
         for col in ("gain set", "verdict", "clipped", "lost", "error"):

@@ -7,14 +7,10 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from rich.table import Table
 
 from avs_cli.cli import app
 from avs_cli.cli.common import expected_errors, out
 from avs_cli.errors import LogError
-from avs_cli.experiment.inspect import inspect_log
-from avs_cli.experiment.replay import Selection, replay_plots, replay_rerun
-from avs_cli.logio.recover import recover_log
 
 LogArgument = Annotated[
     Path, typer.Argument(help="The log: a .mcap file, a ROS 2 bag directory or a ROS 1 .bag.")
@@ -41,6 +37,9 @@ def inspect(
 ) -> None:
     """What a log holds: format, duration, topics with counts and rates, the embedded scenario
     and its key parameters, and how the run ended."""
+    from avs_cli.experiment.inspect import inspect_log  # lazy (see avs_cli.cli)
+    from rich.table import Table
+
     report = inspect_log(_existing(log))
     if scenario:
         typer.echo(report.scenario_yaml, nl=not report.scenario_yaml.endswith("\n"))
@@ -68,6 +67,8 @@ def recover(
 ) -> None:
     """Write a complete copy of a killed run's log: an MCAP with its summary and footer, or a
     ROS 1 bag with its index (what `rosbag reindex` does)."""
+    from avs_cli.logio.recover import recover_log  # lazy (see avs_cli.cli)
+
     copied = recover_log(_existing(log), out_path)
     out.print(f"wrote {out_path}: {copied} messages")
 
@@ -92,6 +93,8 @@ def replay(
 ) -> None:
     """Replay a log as figures (--plots) or a rerun recording (--rrd, --spawn, --serve), on its
     simulated time."""
+    from avs_cli.experiment.replay import Selection, replay_plots, replay_rerun  # lazy (see avs_cli.cli)
+
     _existing(log)
     if plots is None and rrd is None and not spawn and not serve:
         raise LogError("nothing to do: give --plots DIR, --rrd FILE, --spawn or --serve")

@@ -10,8 +10,6 @@ import typer
 from avs_cli.cli import app
 from avs_cli.cli.common import console, expected_errors, out, progress_bar
 from avs_cli.errors import ScenarioError
-from avs_cli.experiment.foreign import reprocess_foreign
-from avs_cli.experiment.reprocess import recorded_scenario, reprocess
 
 
 @app.command("reprocess")
@@ -46,6 +44,8 @@ def reprocess_command(
     Writes a log in LOG's format (reprocess.mcap, reprocess_rosbag2/ or reprocess.bag: the
     recorded ticks unchanged plus the re-run's steps on /reprocess/step), scenario.yaml,
     diff.json and diff.png."""
+    from avs_cli.experiment.reprocess import recorded_scenario, reprocess  # lazy (see avs_cli.cli)
+
     overrides = set_ or []
     if image_topic is not None or joint_topic is not None or setup is not None:
         _foreign(log, image_topic, joint_topic, setup, overrides, out_dir, no_log, quiet)
@@ -73,6 +73,8 @@ def reprocess_command(
 def _foreign(bag: Path, image_topic: str | None, joint_topic: str | None, setup: Path | None,
              overrides: list[str], out_dir: Path | None, no_log: bool, quiet: bool) -> None:
     """A bag avs did not write (ROS 1, ROS 2 or plain MCAP), open loop over its images."""
+    from avs_cli.experiment.foreign import reprocess_foreign  # lazy (see avs_cli.cli)
+
     if image_topic is None or joint_topic is None or setup is None:
         raise ScenarioError("a foreign bag needs all three of --image-topic, --joint-topic and --setup")
     with progress_bar(f"avs reprocess {bag.name}", 0, enabled=not quiet, unit="images") as progress:

@@ -9,9 +9,15 @@ from typing import Annotated, Optional
 import typer
 
 from avs_cli.cli import app
-from avs_cli.cli.common import console, expected_errors, out, progress_bar, summary_footer, summary_table
-from avs_cli.experiment.run import run_scenario
-from avs_cli.experiment.scenario import load_scenario
+from avs_cli.cli.common import (
+    console,
+    expectation_lines,
+    expected_errors,
+    out,
+    progress_bar,
+    summary_footer,
+    summary_table,
+)
 
 
 @app.command("run")
@@ -42,7 +48,13 @@ def run(
     """Run a scenario closed loop: pybullet eye-in-hand simulation through the whole tracker ->
     features -> estimator -> controller pipeline. Writes the log (log.mcap, log_rosbag2/ or
     log.bag), summary.json, scenario.yaml
-    (fully resolved), affine.png and points.png."""
+    (fully resolved), affine.png and points.png.
+
+    Exit code: 0 when every expectation of the scenario's expect: block holds (or it has
+    none), 1 when one fails, 2 on bad input."""
+    from avs_cli.experiment.run import run_scenario  # lazy: pybullet, matplotlib (see avs_cli.cli)
+    from avs_cli.experiment.scenario import load_scenario
+
     # The format is part of the scenario (and so embedded in the log): pass it as overrides.
     overrides = list(set_ or [])
     overrides += [f"log.format={log_format}"] if log_format is not None else []
@@ -56,9 +68,12 @@ def run(
     if not quiet:
         out.print(summary_table(result.summary))
         out.print(summary_footer(result.summary))
-        verdict = "pass" if result.summary.get("paper_checks_pass") else "FAIL"
-        out.print(f"paper checks: {verdict}    outputs: {out_dir}")
+        for line in expectation_lines(result.summary):
+            out.print(line)
+        out.print(f"verdict: {result.summary.get('verdict')}    outputs: {out_dir}")
     if result.summary.get("first_tracker_loss_s") is not None:
         console.print(f"[yellow]the tracker lost a template at t = {result.summary['first_tracker_loss_s']:.2f} s[/]")
     if not result.summary.get("outcome", "").startswith("completed"):
         console.print(f"[yellow]run ended early: {result.summary.get('outcome')}[/]")
+    if result.summary.get("expectations_pass") is False:
+        raise typer.Exit(1)
