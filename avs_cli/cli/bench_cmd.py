@@ -21,9 +21,12 @@ def bench(
     json_out: Annotated[Optional[Path], typer.Option("--json", help="Also write the figures as JSON.")] = None,
 ) -> None:
     """Benchmark the live loop: median ms per tick by stage and the speed as a multiple of real time."""
-    from avs_cli.experiment.bench import benchmark  # lazy: pybullet and matplotlib (see avs_cli.cli)
-    from avs_cli.experiment.scenario import load_scenario, scenario_from_mapping
     from rich.table import Table
+
+    from avs_cli.experiment.bench import (
+        benchmark,  # lazy: pybullet and matplotlib (see avs_cli.cli)
+    )
+    from avs_cli.experiment.scenario import load_scenario, scenario_from_mapping
 
     full = load_scenario(scenario, set_ or [])
     # keep the motions that fit in the benchmark's duration, then validate again

@@ -37,8 +37,9 @@ def inspect(
 ) -> None:
     """What a log holds: format, duration, topics with counts and rates, the embedded scenario
     and its key parameters, and how the run ended."""
-    from avs_cli.experiment.inspect import inspect_log  # lazy (see avs_cli.cli)
     from rich.table import Table
+
+    from avs_cli.experiment.inspect import inspect_log  # lazy (see avs_cli.cli)
 
     report = inspect_log(_existing(log))
     if scenario:
@@ -93,7 +94,11 @@ def replay(
 ) -> None:
     """Replay a log as figures (--plots) or a rerun recording (--rrd, --spawn, --serve), on its
     simulated time."""
-    from avs_cli.experiment.replay import Selection, replay_plots, replay_rerun  # lazy (see avs_cli.cli)
+    from avs_cli.experiment.replay import (  # lazy (see avs_cli.cli)
+        Selection,
+        replay_plots,
+        replay_rerun,
+    )
 
     _existing(log)
     if plots is None and rrd is None and not spawn and not serve:

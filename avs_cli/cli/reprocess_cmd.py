@@ -44,7 +44,10 @@ def reprocess_command(
     Writes a log in LOG's format (reprocess.mcap, reprocess_rosbag2/ or reprocess.bag: the
     recorded ticks unchanged plus the re-run's steps on /reprocess/step), scenario.yaml,
     diff.json and diff.png."""
-    from avs_cli.experiment.reprocess import recorded_scenario, reprocess  # lazy (see avs_cli.cli)
+    from avs_cli.experiment.reprocess import (  # lazy (see avs_cli.cli)
+        recorded_scenario,
+        reprocess,
+    )
 
     overrides = set_ or []
     if image_topic is not None or joint_topic is not None or setup is not None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import signal
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -34,6 +35,9 @@ def run(
     ] = None,
     no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip affine.png and points.png.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace an existing non-empty --out folder (atomically, when the run ends).")
+    ] = False,
     log_format: Annotated[
         Optional[str],
         typer.Option("--log-format", metavar="mcap|rosbag2|rosbag1",
@@ -51,8 +55,10 @@ def run(
     (fully resolved), affine.png and points.png.
 
     Exit code: 0 when every expectation of the scenario's expect: block holds (or it has
-    none), 1 when one fails, 2 on bad input."""
-    from avs_cli.experiment.run import run_scenario  # lazy: pybullet, matplotlib (see avs_cli.cli)
+    none), 1 when one fails, 2 on bad input; Ctrl-C (SIGINT) or SIGTERM stop the run after
+    the current tick, finish its log and summary, and exit 130 / 143."""
+    # lazy: pybullet, matplotlib (see avs_cli.cli)
+    from avs_cli.experiment.run import run_scenario
     from avs_cli.experiment.scenario import load_scenario
 
     # The format is part of the scenario (and so embedded in the log): pass it as overrides.
@@ -63,8 +69,20 @@ def run(
     if out_dir is None:
         run_id = dt.datetime.now().strftime("%Y%m%d-%H%M%S") + f"-seed{s.seed}"
         out_dir = Path("results") / s.name / run_id
+        for n in range(2, 100):  # two runs started in the same second get their own folders
+            if not out_dir.exists():
+                break
+            out_dir = Path("results") / s.name / f"{run_id}-{n}"
     with progress_bar(f"avs run {s.name}", s.n_ticks, enabled=not quiet) as progress:
-        result = run_scenario(s, out_dir, progress=progress, figures=not no_figures)
+        result = run_scenario(s, out_dir, progress=progress, figures=not no_figures, force=force)
+    if result.stopped_by is not None:
+        ticks = len(result.trace)
+        typer.echo(
+            f"avs: {signal.Signals(result.stopped_by).name}: {result.summary.get('outcome')}; "
+            f"{result.log_path} is finished and holds {ticks} whole ticks; summary.json written",
+            err=True,
+        )
+        raise typer.Exit(128 + result.stopped_by)
     if not quiet:
         out.print(summary_table(result.summary))
         out.print(summary_footer(result.summary))

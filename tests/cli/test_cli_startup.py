@@ -34,7 +34,7 @@ print('LOADED', ','.join(loaded))
 
 def _loaded(args: list[str]) -> list[str]:
     done = subprocess.run(
-        [sys.executable, "-c", PROBE.format(args=args, heavy=HEAVY)], capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", PROBE.format(args=args, heavy=HEAVY)], capture_output=True, text=True, timeout=120, check=False
     )
     assert done.returncode == 0, done.stdout + done.stderr
     line = [x for x in done.stdout.splitlines() if x.startswith("LOADED")][-1]
@@ -54,7 +54,7 @@ def test_importing_the_cli_loads_no_heavy_library():
         f"bad = sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r}));"
         "print(bad); sys.exit(1 if bad else 0)"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, (
         f"import avs_cli.cli loaded {done.stdout.strip()}: import them inside the command "
         "functions (see this test module's docstring)" + done.stderr
@@ -74,6 +74,6 @@ def test_the_installed_avs_help_runs_in_a_subprocess():
     script = Path(sys.executable).with_name("avs")  # the console script next to this interpreter
     if not script.exists():
         pytest.skip("the avs console script is not installed next to this interpreter")
-    done = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
     assert "reprocess" in done.stdout and "replay" in done.stdout
