@@ -1,15 +1,17 @@
-"""``avs claims``: the paper's claim measured (scenarios/claims/) and its results page."""
+"""``avs claims``: the paper's claim measured (scenarios/claims/claims.yaml) and its results page."""
 
 from __future__ import annotations
 
+import datetime as dt
+import difflib
+import shutil
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Optional
 
 import typer
 
 from avs_cli.cli import app
-from avs_cli.cli.common import expected_errors, out, progress_bar
-from avs_cli.errors import ScenarioError
+from avs_cli.cli.common import expected_errors, out
 
 COMMAND = "avs claims"
 
@@ -17,25 +19,56 @@ COMMAND = "avs claims"
 @app.command("claims")
 @expected_errors
 def claims_command(
-    spec: Annotated[Path, typer.Option("--spec", help="The study: a folder with gains/*.yaml.")] = Path("scenarios/claims"),
-    scenario: Annotated[Path, typer.Option("--scenario", help="The scenario every gain set runs.")] = Path(
-        "scenarios/hosoda1998.yaml"),
-    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Where the page goes (runs under runs/).")] = Path(
+    sweep: Annotated[Path, typer.Option("--sweep", help="The study's sweep file.")] = Path(
+        "scenarios/claims/claims.yaml"),
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Where the page goes (the runs under runs/).")] = Path(
         "results/claims"),
-    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes [default: the cores].")] = None,
-    reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from runs/compare.json without re-running.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Runs at a time [default: the cores].")] = None,
+    executor: Annotated[str, typer.Option("--executor", "-e", metavar="local|dask",
+                                          help="Where the runs go (as for avs batch).")] = "local",
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", metavar="ADDRESS",
+                                                     help="An existing Dask cluster (implies --executor dask).")] = None,
+    reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from OUT/runs/ without re-running.")] = False,
+    check: Annotated[bool, typer.Option(
+        "--check", help="Regenerate the study into a scratch folder under results/ and exit 1 if its page "
+                        "differs from OUT/README.md (what CI's experiments workflow runs).")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No per-run lines.")] = False,
 ) -> None:
-    """Run points only (eq. 5) against affine + points (eq. 14) over the study's gains, closed
-    loop on the paper's target path, and write OUT/README.md with the table, figures and a
-    plain verdict on the paper's claim."""
-    from avs_cli.experiment.claims import make_claims_page  # lazy (see avs_cli.cli)
+    """The paper's claim, measured: points only (eq. 5) against affine + points (eq. 14).
 
-    gain_files = sorted((spec / "gains").glob("*.yaml"))
-    if not gain_files:
-        raise ScenarioError(f"{spec}: no gain files under gains/")
-    with progress_bar("avs claims", len(gain_files), enabled=not quiet, unit="runs") as progress:
-        verdict, page = make_claims_page(scenario, gain_files, out_dir, jobs=jobs, reuse=reuse,
-                                         command=COMMAND, progress=progress)
+    Runs the study's sweep closed loop on the paper's target path and writes OUT/README.md
+    with the table, figures, a plain verdict on the claim and the fingerprint of the code and
+    inputs that made it. Run it from the repository root."""
+    from avs_cli.experiment.claims import make_claims_page  # lazy (see avs_cli.cli)
+    from avs_cli.experiment.executor import make_executor
+
+    def finished(row: dict, counts: object) -> None:
+        if not quiet:
+            print(f"[{getattr(counts, 'done', '?')}/{getattr(counts, 'total', '?')}] {row['label']}: "
+                  f"{row['status']}, {row['verdict']}, {row['wall_s']:.1f} s", flush=True)
+
+    target = out_dir
+    if check:
+        target = Path("results") / f"claims-check-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    kind = "dask" if scheduler is not None else executor
+    if reuse and not check:
+        verdict, page = make_claims_page(sweep, target, None, reuse=True, command=COMMAND)
+    else:
+        with make_executor(kind, jobs, scheduler) as engine:
+            verdict, page = make_claims_page(sweep, target, engine, reuse=False, command=COMMAND,
+                                             on_finish=finished)
     out.print(f"the paper's claim: {verdict}")
     out.print(f"page: {page}")
+    if check:
+        committed = (out_dir / "README.md").read_text() if (out_dir / "README.md").is_file() else ""
+        fresh = page.read_text()
+        if committed != fresh:
+            diff = list(difflib.unified_diff(committed.splitlines(), fresh.splitlines(),
+                                             str(out_dir / "README.md"), str(page), lineterm="", n=0))
+            for line in diff[:40]:
+                out.print(line)
+            out.print(f"{out_dir / 'README.md'} differs from what today's code makes: regenerate it with "
+                      f"`{COMMAND}` and commit it with its figures (fresh copy: {page.parent})")
+            raise typer.Exit(1)
+        out.print(f"{out_dir / 'README.md'} is what today's code makes")
+        shutil.rmtree(target / "runs", ignore_errors=True)

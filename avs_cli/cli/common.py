@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import functools
 import sys
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
 import typer
 
-from avs_cli.errors import AvsError
+from avs_cli.errors import AvsError, LogWarning
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -40,15 +41,34 @@ console: Console = _LazyConsole(stderr=True)  # type: ignore[assignment]
 out: Console = _LazyConsole()  # type: ignore[assignment]
 
 
+def _show_log_warning(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+    """Warnings about a damaged log as one line each on stderr; others as Python prints them."""
+    if issubclass(category, LogWarning):
+        typer.echo(f"avs: warning: {message}", err=True)
+    else:
+        _python_showwarning(message, category, *args, **kwargs)
+
+
+_python_showwarning = warnings.showwarning
+
+
 def expected_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Turn AvsError into one line on stderr and exit code 2 (also under CliRunner)."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():
+                warnings.simplefilter("always", LogWarning)
+                warnings.showwarning = _show_log_warning
+                return fn(*args, **kwargs)
         except AvsError as exc:
             typer.echo(f"avs: error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        except OSError as exc:  # an output path no check foresaw: still one line, naming it
+            from avs_cli.logio.safe_io import output_error  # lazy (see avs_cli.cli)
+
+            typer.echo(f"avs: error: {output_error(exc.filename or '?', exc)}", err=True)
             raise typer.Exit(2) from None
 
     return wrapper
@@ -140,6 +160,8 @@ def _fmt_value(v: object) -> str:
 
 def expectation_lines(summary: dict) -> list[str]:
     """One line per expectation (value and margin), then the count; or that there are none."""
+    from rich.markup import escape
+
     records = summary.get("expectations") or []
     if not records:
         return ["expectations: none declared (no pass/fail verdict; add an expect: block)"]
@@ -147,7 +169,7 @@ def expectation_lines(summary: dict) -> list[str]:
     for r in records:
         margin = "" if r.get("margin") is None else f", margin {r['margin']:.4g}"
         mark = "pass" if r["pass"] else "FAIL"
-        lines.append(f"  {mark}  {r['expect']}   (value {_fmt_value(r.get('value'))}{margin})")
+        lines.append(escape(f"  {mark}  {r['expect']}   (value {_fmt_value(r.get('value'))}{margin})"))
     failed = sum(not r["pass"] for r in records)
     lines.append(f"expectations: {len(records) - failed} of {len(records)} hold" + (f", {failed} FAIL" if failed else ""))
     return lines

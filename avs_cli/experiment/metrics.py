@@ -1,4 +1,7 @@
-"""summary.json: per-phase metrics of a run and the paper's checks (Figures 9-12).
+"""summary.json: per-phase metrics of a run (the paper's Figures 9-12 in numbers).
+
+What a run must show is not decided here: a scenario declares it in ``expect:``
+(``avs_cli.experiment.expect``), judged on these metrics.
 
 Phases: ``rest`` from 0 to the first motion, then one phase per motion, from its start to the
 next motion's start (or the end of the run): the motion and the rest after it.
@@ -76,7 +79,6 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
     err = np.abs(trace.affine_error)
     t = trace.t_s
     result_phases = []
-    checks_ok = outcome == "completed"
     for ph in phases(scenario):
         sel = (t >= ph.start_s) & (t < ph.end_s)
         if not np.any(sel):
@@ -112,15 +114,12 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
             entry["own_feature"] = own_feature(ph.motion)
             entry["most_moved_feature"] = mover
             entry["own_feature_moves_most"] = mover == entry["own_feature"]
-            checks_ok &= entry["own_feature_moves_most"]
-        checks_ok &= entry["back"]
         result_phases.append(entry)
     lost_any = bool(trace.lost.any())
     lost_ticks = np.flatnonzero(trace.lost.any(axis=1)) if trace.lost.size else np.array([], int)
     first_loss_s = float(t[lost_ticks[0]]) if lost_ticks.size else None
     growth = float(max(trace.J_a_norm.max() / trace.J_a_norm[0], trace.J_x_norm.max() / trace.J_x_norm[0]))
     diverging = growth > DIVERGENCE_GROWTH or not np.all(np.isfinite(trace.command))
-    checks_ok &= (not lost_any) and (not diverging)
     return {
         "scenario": scenario.name,
         "outcome": outcome,
@@ -138,6 +137,5 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
         "commands_clipped": int(trace.clipped.sum()),
         "final_J_a_error": float(trace.J_a_err[-1]) if t.size else None,
         "final_J_x_error": float(trace.J_x_err[-1]) if t.size else None,
-        "paper_checks_pass": bool(checks_ok),
         "rules": __doc__.split("Rules (", 1)[1].strip() if __doc__ else "",
     }
