@@ -54,3 +54,13 @@ controller:
   K_x: 0.001
   null_damping: 5.0
   rate_limit: 0.25
+# What the paper's Figures 9-12 show, as checks (avs run exits 1 when one fails): the run ends
+# with no lost template and no diverging estimate, every phase ends with the view back within
+# the tolerances (|d| < 2 px, |λ - 1| < 0.01, |φ| < 0.5°, points within 5 px over the phase's
+# last second), and each motion moves its own feature most (peaks normalised by the tolerances).
+expect:
+  - outcome == completed
+  - all.tracker_lost_any == false
+  - all.estimate_diverging == false
+  - all.back == true
+  - all.own_feature_moves_most == true

@@ -45,3 +45,14 @@ controller:
   K_x: 0.001
   null_damping: 5.0
   rate_limit: 0.3
+# What was found (README, "Results"), stated so that CI notices when a change alters it: RLS
+# holds the view through every phase, and fails only phase 4's "own feature moves most" check
+# because it holds λ within 0.001 (a tenth of its tolerance), so φ noise is the largest
+# normalised error.
+expect:
+  - outcome == completed
+  - all.tracker_lost_any == false
+  - all.estimate_diverging == false
+  - all.back == true
+  - phase[away].own_feature_moves_most == false
+  - phase[away].peak.lambda < 0.002

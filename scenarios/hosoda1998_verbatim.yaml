@@ -47,3 +47,12 @@ controller:
   K_x: 0.001
   null_damping: 0.0
   rate_limit: 0.0
+# What was found (README, "Results"), stated so that CI notices when a change alters it: the
+# paper's numbers alone do not hold the view here. Phase 1 ends with λ not back; at the
+# rotation the tracker loses every template and the run does not recover.
+expect:
+  - phase[right].back == false
+  - all.tracker_lost_any == true
+  - all.first_tracker_loss_s > 46 s
+  - all.first_tracker_loss_s < 52 s
+  - verdict in [lost track, diverged]

@@ -45,3 +45,10 @@ controller:
   K_x: 0.03
   null_damping: 5.0
   rate_limit: 0.3
+# What was found: eq. (5) tracks the whole path, with a large transient during the first
+# motion while Ĵ_x adapts from the paper's arbitrary Ĵ_x(0).
+expect:
+  - outcome == completed
+  - all.tracker_lost_any == false
+  - all.back == true
+  - phase[right].peak_point_error_px > 10 px

@@ -18,6 +18,7 @@ SHORT = [
     "tracker.search_px=6",
     "tracker.min_marker_area_px=4",
     "target.motions=[{kind: translate, axis: right, amount: 0.1, start_s: 1.0, end_s: 4.0}]",
+    "expect=[]",  # the paper's checks are about its four motions, not this one
 ]
 
 #: 2 s at 160x160 (60 ticks): one 0.05 m move right (0.5-1.8 s). For re-run and compare tests.
