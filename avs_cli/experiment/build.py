@@ -36,6 +36,7 @@ def sim_config(s: Scenario) -> SimConfig:
             height_px=s.camera.height_px,
             fov_deg=s.camera.fov_deg,
             offset_m=s.camera.offset_m,
+            renderer=s.camera.renderer,
         ),
         target=TargetConfig(
             distance_m=s.target.distance_m,

@@ -51,6 +51,9 @@ class CameraModel(StrictModel):
     offset_m: float = Field(0.08, ge=0.0)
     #: std of additive Gaussian pixel noise [grey levels], drawn from the scenario seed
     noise_std: float = Field(0.0, ge=0.0)
+    #: the image model: pybullet's tiny renderer or the projective warp of the target's texture
+    #: (avs_cli.sim.warp_camera); the arm, motors and poses are pybullet's either way
+    renderer: Literal["pybullet", "warp"] = "pybullet"
 
 
 class ArmModel(StrictModel):

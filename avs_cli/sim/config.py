@@ -15,6 +15,9 @@ PA10_JOINTS: tuple[str, ...] = ("S1", "S2", "S3", "E1", "E2", "W1", "W2")
 
 MotionKind = Literal["translate", "rotate"]
 MotionProfile = Literal["cosine", "triangle"]
+#: ``pybullet``: pybullet's tiny software renderer; ``warp``: the projective warp of the
+#: target's texture (``avs_cli.sim.warp_camera``), anti-aliased and ~20x faster.
+Renderer = Literal["pybullet", "warp"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,8 @@ class CameraConfig:
     far_m: float = 10.0
     #: offset of the optical centre from the flange along tool z [m]
     offset_m: float = 0.08
+    #: which model synthesises the image (the arm, motors and poses are pybullet's either way)
+    renderer: Renderer = "pybullet"
 
 
 @dataclass(frozen=True)

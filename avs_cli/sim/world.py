@@ -32,6 +32,7 @@ from avs_cli.sim._pybullet import pb
 from avs_cli.errors import SimError
 from avs_cli.sim.config import PA10_JOINTS, SimConfig
 from avs_cli.sim.motion import Transform, target_offset, validate_motion
+from avs_cli.sim.warp_camera import WarpCamera
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -226,6 +227,8 @@ class World:
         cam = config.camera
         if cam.width_px < 1 or cam.height_px < 1 or not 0.0 < cam.fov_deg < 180.0:
             raise SimError("camera needs a positive image size and 0 < fov_deg < 180")
+        if cam.renderer not in ("pybullet", "warp"):
+            raise SimError(f"camera renderer must be 'pybullet' or 'warp', got {cam.renderer!r}")
         for motion in config.target.motions:
             validate_motion(motion)
         self._config = config
@@ -346,6 +349,7 @@ class World:
         )
 
         self._build_target()
+        self._warp: WarpCamera | None = None  # built on first use
         self._tick = 0
         self._w_T_t = self._w_T_t0.copy()
         self._place_target()
@@ -528,7 +532,27 @@ class World:
     # ------------------------------------------------------------------ camera
 
     def render(self) -> npt.NDArray[np.uint8]:
-        """The camera image (H, W) uint8 grey at the current true camera and target poses."""
+        """The camera image (H, W) uint8 grey at the current true camera and target poses,
+        from the configured ``camera.renderer``."""
+        if self._config.camera.renderer == "warp":
+            image = self.render_warp()
+            if image is not None:
+                return image
+        return self.render_pybullet()
+
+    def render_warp(self) -> npt.NDArray[np.uint8] | None:
+        """The warp camera's image (``avs_cli.sim.warp_camera``) at the current poses, whatever
+        ``camera.renderer`` says; None when the target plane is not wholly in front of the
+        camera (``render`` then falls back to pybullet's renderer)."""
+        self._cid()
+        if self._warp is None:
+            cfg = self._config
+            self._warp = WarpCamera(cfg.camera, cfg.target, self._K, float(self._t_markers[0, 2]))
+        return self._warp.render(np.linalg.inv(self.w_T_c()) @ self._w_T_t)
+
+    def render_pybullet(self) -> npt.NDArray[np.uint8]:
+        """pybullet's tiny-renderer image (H, W) uint8 at the current poses, whatever
+        ``camera.renderer`` says."""
         cid = self._cid()
         cam = self._config.camera
         view = (GL_T_CV @ np.linalg.inv(self.w_T_c())).T.reshape(-1).tolist()
@@ -553,6 +577,23 @@ class World:
         at (0, 0)."""
         self._cid()
         return self._K.copy()
+
+    def camera_jacobian(self) -> tuple[FloatArray, FloatArray]:
+        """(J_v (3, 6), J_ω (3, 6)): the camera's optical-centre velocity [m/rad] and angular
+        velocity [rad/rad] in the world frame per controlled joint [rad], at the measured joints
+        (pybullet's ``calculateJacobian`` of the flange link at the camera's position)."""
+        cid = self._cid()
+        q = self._positions_rad()
+        # the point is given in the flange link's URDF frame (measured: not its inertial frame)
+        local = self._f_T_c[:3, 3]
+        zeros = [0.0] * len(q)
+        linear, angular = pb.calculateJacobian(
+            self._arm, self._flange_index, local.tolist(), q.tolist(), zeros, zeros, physicsClientId=cid
+        )
+        return (
+            np.array(linear)[:, self._controlled_mask],
+            np.array(angular)[:, self._controlled_mask],
+        )
 
     def marker_points_world(self) -> FloatArray:
         """(4, 3) marker disc centres in the world [m]: top-left, top-right, bottom-right,
