@@ -63,7 +63,7 @@ def batch_command(
     Exit code: 0 when every run completed and every expectation holds, 1 otherwise, 2 on bad
     input, 130 when interrupted (finished runs are kept; --resume continues).
     """
-    from avs_cli.experiment.batch import run_batch  # lazy: the executor pulls the simulation
+    from avs_cli.experiment.batch import check_folder, run_batch  # lazy: the executor pulls the simulation
     from avs_cli.experiment.executor import make_executor
     from avs_cli.experiment.sweep import plan as make_plan
 
@@ -80,6 +80,7 @@ def batch_command(
     kind = "dask" if scheduler is not None else executor
     if out_dir is None:
         out_dir = Path("results") / f"batch-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    check_folder(out_dir, resume)
     command = "avs batch " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "avs batch"
     tty = sys.stderr.isatty() and not quiet
     with make_executor(kind, jobs, scheduler) as engine:  # an unreachable scheduler fails here, before any run

@@ -454,11 +454,8 @@ class BatchBusy(OutputError):
     """Another avs batch is writing into the folder."""
 
 
-@contextlib.contextmanager
-def batch_folder(out_dir: Path, resume: bool) -> Iterator[Path]:
-    """The batch folder, created fresh (an existing non-empty folder is refused: the batch never
-    deletes what it did not write) or, with ``resume``, an earlier batch's; locked while the
-    batch runs, so two batches cannot share it."""
+def check_folder(out_dir: Path, resume: bool) -> None:
+    """Refuse an unusable batch folder before anything starts (OutputError, one line)."""
     if out_dir.is_symlink() or (out_dir.exists() and not out_dir.is_dir()):
         raise OutputError(f"{out_dir} is not a folder; choose another --out")
     if out_dir.exists() and any(out_dir.iterdir()):
@@ -468,6 +465,14 @@ def batch_folder(out_dir: Path, resume: bool) -> Iterator[Path]:
         if not (out_dir / PLAN_FILE).exists():
             raise OutputError(f"{out_dir}: not a batch folder (no {PLAN_FILE}); --resume needs the --out of an "
                               "earlier avs batch")
+
+
+@contextlib.contextmanager
+def batch_folder(out_dir: Path, resume: bool) -> Iterator[Path]:
+    """The batch folder, created fresh (an existing non-empty folder is refused: the batch never
+    deletes what it did not write) or, with ``resume``, an earlier batch's; locked while the
+    batch runs, so two batches cannot share it."""
+    check_folder(out_dir, resume)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         fd = os.open(out_dir / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
