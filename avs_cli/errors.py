@@ -19,3 +19,11 @@ class SimError(AvsError):
 
 class ServoError(AvsError):
     """The servo pipeline cannot proceed (e.g. markers not found in the first image)."""
+
+
+class OutputError(AvsError):
+    """An output path cannot be written as asked (exists, read-only, full disk, an input, busy)."""
+
+
+class LogWarning(UserWarning):
+    """A log was read with damage skipped (e.g. a chunk that failed its CRC); one line each."""

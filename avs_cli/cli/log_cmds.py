@@ -67,11 +67,13 @@ def recover(
     ],
 ) -> None:
     """Write a complete copy of a killed run's log: an MCAP with its summary and footer, or a
-    ROS 1 bag with its index (what `rosbag reindex` does)."""
+    ROS 1 bag with its index (what `rosbag reindex` does). Never writes over or into its
+    input; a damaged chunk is kept out (and named); a log with no whole tick is refused."""
     from avs_cli.logio.recover import recover_log  # lazy (see avs_cli.cli)
 
-    copied = recover_log(_existing(log), out_path)
-    out.print(f"wrote {out_path}: {copied} messages")
+    recovered = recover_log(_existing(log), out_path)
+    kept_out = "".join(f"; {d.describe()}, kept out" for d in recovered.damaged)
+    typer.echo(f"wrote {out_path}: {recovered.messages} messages, {recovered.ticks} whole ticks{kept_out}")
 
 
 @app.command("replay")

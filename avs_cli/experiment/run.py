@@ -8,10 +8,14 @@ one period → target moves → I(k+1).
 from __future__ import annotations
 
 import json
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Final
 
 import numpy as np
 
@@ -26,6 +30,7 @@ from avs_cli.experiment.truth import truth_step
 from avs_cli.logio.sinks import log_path as format_log_path
 from avs_cli.logio.sinks import open_sink
 from avs_cli.logio.records import JointState, Tick
+from avs_cli.logio.safe_io import atomic_path, create_run_folder, write_atomic
 from avs_cli.sim.world import World
 
 #: a command this large (in joint units per tick) means the loop has diverged
@@ -56,6 +61,39 @@ class RunResult:
     log_path: Path
     summary: dict
     trace: Trace
+    #: the signal (SIGINT, SIGTERM) that stopped the run early, None if none did
+    stopped_by: int | None = None
+
+
+#: Signals that stop a run between two ticks (the log is then finished and summarised).
+STOP_SIGNALS: Final = (signal.SIGINT, signal.SIGTERM)
+
+
+class _StopRequest:
+    """Set by a stop signal; the loop looks at it between ticks, so a tick is never split."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def __call__(self, signum: int, frame: object) -> None:
+        if self.signum is None:
+            self.signum = signum
+
+
+@contextmanager
+def _stop_on_signals(enabled: bool) -> Iterator[_StopRequest]:
+    """While inside, SIGINT and SIGTERM ask the run to stop after the current tick instead of
+    raising in the middle of one (only the main thread can take signals; elsewhere a no-op)."""
+    request = _StopRequest()
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield request
+        return
+    previous = {signum: signal.signal(signum, request) for signum in STOP_SIGNALS}
+    try:
+        yield request
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _observe(world: World, rng: np.random.Generator, noise_std: float) -> np.ndarray:
@@ -72,12 +110,39 @@ def run_scenario(
     progress: Callable[[int, int], None] | None = None,
     timer: StageTimer | None = None,
     figures: bool = True,
+    force: bool = False,
+    stop_on_signals: bool = True,
 ) -> RunResult:
     """Run the scenario closed loop; write the log (log.mcap, log_rosbag2/ or log.bag, as
-    ``log.format`` says), scenario.yaml, summary.json, figures."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    ``log.format`` says), scenario.yaml, summary.json, figures.
+
+    ``out_dir`` must be new or empty (or ``force``: its old contents are replaced when the run
+    ends); it is locked while the run writes (:func:`~avs_cli.logio.safe_io.create_run_folder`).
+    With ``stop_on_signals`` (in the main thread), SIGINT/SIGTERM end the run after the current
+    tick: the log is finished, summary.json says "interrupted at t = ... s", and
+    ``RunResult.stopped_by`` names the signal.
+    """
+    with create_run_folder(out_dir, force) as folder, _stop_on_signals(stop_on_signals) as stop:
+        result = _run_in(scenario, folder.work, progress, timer, figures, stop)
+    return RunResult(
+        out_dir=folder.path,
+        log_path=folder.path / result.log_path.name,
+        summary=result.summary,
+        trace=result.trace,
+        stopped_by=result.stopped_by,
+    )
+
+
+def _run_in(
+    scenario: Scenario,
+    out_dir: Path,
+    progress: Callable[[int, int], None] | None,
+    timer: StageTimer | None,
+    figures: bool,
+    stop: _StopRequest,
+) -> RunResult:
     yaml_text = resolved_yaml(scenario)
-    (out_dir / "scenario.yaml").write_text(yaml_text)
+    write_atomic(out_dir / "scenario.yaml", yaml_text)
     log_path = format_log_path(scenario.log.format, out_dir)
     params = build.servo_params(scenario)
     rad_per_unit = build.joint_unit_in_rad(scenario.units.joint)
@@ -97,6 +162,9 @@ def run_scenario(
         state = initial_state(image, params)
         try:
             for k in range(n_ticks):
+                if stop.signum is not None:
+                    outcome = f"interrupted at t = {k * scenario.period_s:.2f} s"
+                    break
                 t0 = clock()
                 if timer is None:
                     state, step = servo_step(state, image, params)
@@ -147,8 +215,11 @@ def run_scenario(
 
     built = trace.build()
     summary = summarize(built, scenario, outcome) if len(trace) else {"outcome": outcome}
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_atomic(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     if figures and len(trace):
-        affine_figure(built, scenario, out_dir / "affine.png")
-        points_figure(built, scenario, out_dir / "points.png")
-    return RunResult(out_dir=out_dir, log_path=log_path, summary=summary, trace=built)
+        for name, figure in (("affine.png", affine_figure), ("points.png", points_figure)):
+            with atomic_path(out_dir / name) as temp:
+                figure(built, scenario, temp)
+    return RunResult(
+        out_dir=out_dir, log_path=log_path, summary=summary, trace=built, stopped_by=stop.signum
+    )

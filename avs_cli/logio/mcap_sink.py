@@ -23,7 +23,8 @@ from avs_cli.logio.convert import (
     typestore,
 )
 from avs_cli.logio.mcap_writer import ChunkedMcapWriter
-from avs_cli.logio.sink import SinkBase
+from avs_cli.logio.safe_io import new_file, output_error
+from avs_cli.logio.sink import _KEPT, SinkBase
 
 #: Name of the MCAP metadata record with the run's key/value metadata.
 METADATA_NAME: Final = "avs"
@@ -37,7 +38,7 @@ class _McapFile:
     so a run killed in its first second still carries its scenario), ``close`` finishes it."""
 
     def __init__(self, path: Path, metadata: Mapping[str, str]) -> None:
-        self.stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed by close()
+        self.stream: IO[bytes] = new_file(path)  # closed by close()
         try:
             self.mcap = ChunkedMcapWriter(self.stream, chunk_size=CHUNK_SIZE_BYTES)
             self.mcap.start(profile=Profile.ROS2)
@@ -93,4 +94,4 @@ class McapSink(SinkBase):
                 sequence=self._seq,
             )
         except OSError as error:
-            raise LogError(f"cannot write log {self._path}: {error.strerror}") from error
+            raise output_error(self._path, error, kept=_KEPT) from error

@@ -12,6 +12,13 @@ killed run) therefore read the same way: the truncated one simply ends after its
 chunk, with ``is_truncated(path)`` (and ``summarize(path).truncated``) saying so. Records are
 parsed by ``mcap``'s own record classes; only the framing (opcode, length) is done here, because
 ``mcap.StreamReader`` raises assorted errors (EndOfFile, struct.error, zstd errors) at a cut.
+
+Integrity: every chunk is checked as it is opened: its uncompressed CRC (when the writer set
+one), its decompression (a zstd or lz4 error is damage, never a traceback), its records (none
+may run past the chunk's end) and its messages' log times (inside the chunk's declared range);
+the data section's CRC is checked where the DataEnd record carries one. A damaged chunk is
+skipped: :func:`read_ticks` warns (:class:`~avs_cli.errors.LogWarning`) naming the ticks lost,
+or, with ``complete=True`` (a command that needs every tick), raises a LogError.
 """
 
 from __future__ import annotations
@@ -19,7 +26,9 @@ from __future__ import annotations
 import io
 import os
 import struct
-from collections.abc import Iterator
+import warnings
+import zlib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -34,7 +43,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 
 from avs_cli.core.records import ServoStep
-from avs_cli.errors import LogError
+from avs_cli.errors import LogError, LogWarning
 from avs_cli.logio import bag_reader, ros1_recover
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
@@ -86,15 +95,39 @@ class LogSummary:
         return sum(t.message_count for t in self.topics if t.topic == topic)
 
 
-class _RecordScan:
-    """Walks an MCAP file's data section record by record, stopping cleanly at a cut."""
+@dataclass(frozen=True)
+class ChunkDamage:
+    """A chunk that failed its checks and was skipped. Times are the chunk's declared log
+    times [ns]; ``index`` counts chunk records from 0 in file order (-1: outside any chunk)."""
 
-    def __init__(self, path: str | Path) -> None:
+    index: int
+    start_ns: int
+    end_ns: int
+    #: what failed, e.g. "failed its CRC"
+    reason: str
+
+    def describe(self, what: str = "") -> str:
+        where = "the data section" if self.index < 0 else f"chunk {self.index}"
+        return f"{where}{f' ({what})' if what else ''} {self.reason}"
+
+
+class _RecordScan:
+    """Walks an MCAP file's data section record by record, stopping cleanly at a cut.
+
+    A chunk that fails its checks is passed over and listed in :attr:`damage`;
+    ``on_damage`` (if given) is called with it first and may raise.
+    """
+
+    def __init__(
+        self, path: str | Path, on_damage: Callable[[ChunkDamage], None] | None = None
+    ) -> None:
         self.path = Path(path)
         self._file: IO[bytes] | None = None
         self.size = 0
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
+        self.damage: list[ChunkDamage] = []
+        self._on_damage = on_damage
 
     def __enter__(self) -> _RecordScan:
         try:
@@ -137,39 +170,79 @@ class _RecordScan:
     def records(self, *, open_chunks: bool = True) -> Iterator[object]:
         """The data section's records, chunk contents inlined (or chunks skipped unread).
 
-        Stops at the DataEnd record or at the first record the file doesn't hold whole.
+        Stops at the DataEnd record or at the first record the file doesn't hold whole (in a
+        finished file, whose footer says it was not cut, that is damage: LogError).
         """
         f = self.file
-        f.seek(len(MAGIC))
+        f.seek(0)
+        crc = zlib.crc32(f.read(len(MAGIC)))
         position = len(MAGIC)
+        chunk_index = -1
         while position + _PREFIX.size <= self.size:
-            opcode, length = _PREFIX.unpack(f.read(_PREFIX.size))
+            prefix = f.read(_PREFIX.size)
+            opcode, length = _PREFIX.unpack(prefix)
+            record_start = position
             position += _PREFIX.size
-            if position + length > self.size or opcode in (Opcode.DATA_END, Opcode.FOOTER):
+            if opcode == Opcode.DATA_END and position + length <= self.size:
+                if open_chunks:
+                    self._check_data_section_crc(f.read(length), crc)
+                return
+            if position + length > self.size or opcode == Opcode.FOOTER:
+                if opcode != Opcode.FOOTER and self.has_footer():
+                    raise LogError(
+                        f"{self.path}: the record at byte {record_start} claims {length} bytes,"
+                        " past the file's end, in a finished file: the log is corrupt from there on"
+                    )
                 return
             position += length
+            if opcode == Opcode.CHUNK:
+                chunk_index += 1
             if (opcode == Opcode.CHUNK and not open_chunks) or opcode not in _PARSED:
-                f.seek(length, io.SEEK_CUR)
+                if open_chunks:
+                    crc = zlib.crc32(f.read(length), zlib.crc32(prefix, crc))
+                else:
+                    f.seek(length, io.SEEK_CUR)
                 continue
             body = f.read(length)
-            try:
-                if opcode == Opcode.CHUNK:
+            if open_chunks:
+                crc = zlib.crc32(body, zlib.crc32(prefix, crc))
+            if opcode == Opcode.CHUNK:
+                try:
                     records = _chunk_records(body)
-                elif opcode == Opcode.MESSAGE:
-                    records = [_message(memoryview(body), 0, length)]
-                else:
-                    records = [_parse(opcode, body)]
-            except (McapError, ValueError, struct.error) as error:  # zstd errors are ValueErrors
-                raise LogError(
-                    f"{self.path}: corrupt {Opcode(opcode).name} record ending at byte"
-                    f" {position}: {error}"
-                ) from error
+                except _ChunkCorrupt as error:
+                    self._damaged(ChunkDamage(chunk_index, error.start_ns, error.end_ns, str(error)))
+                    continue
+            else:
+                try:
+                    records = (
+                        [_message(memoryview(body), 0, length)]
+                        if opcode == Opcode.MESSAGE
+                        else [_parse(opcode, body)]
+                    )
+                except (McapError, ValueError, struct.error, UnicodeDecodeError) as error:
+                    raise LogError(
+                        f"{self.path}: corrupt {Opcode(opcode).name} record ending at byte"
+                        f" {position}: {error}"
+                    ) from error
             for record in records:
                 if isinstance(record, Schema):
                     self.schemas[record.id] = record
                 elif isinstance(record, Channel):
                     self.channels[record.id] = record
                 yield record
+
+    def _check_data_section_crc(self, body: bytes, crc: int) -> None:
+        try:
+            (expected,) = struct.unpack_from("<I", body, 0)
+        except struct.error:
+            return
+        if expected != 0 and expected != crc:
+            self._damaged(ChunkDamage(-1, 0, 0, "failed its CRC (a record outside the chunks is damaged)"))
+
+    def _damaged(self, damage: ChunkDamage) -> None:
+        self.damage.append(damage)
+        if self._on_damage is not None:
+            self._on_damage(damage)
 
     def messages(self) -> Iterator[tuple[Channel, str, Message]]:
         """(channel, schema name, message) for every message, in file order."""
@@ -222,43 +295,79 @@ def _message(view: memoryview, start: int, length: int) -> Message:
     )
 
 
+class _ChunkCorrupt(Exception):
+    """A chunk failed a check; carries its declared time range [ns] for the warning."""
+
+    def __init__(self, message: str, start_ns: int, end_ns: int) -> None:
+        super().__init__(message)
+        self.start_ns = start_ns
+        self.end_ns = end_ns
+
+
 def _chunk_records(body: bytes) -> list[object]:
-    """The schema, channel and message records of a chunk record's body, decompressed once.
+    """The schema, channel and message records of a chunk record's body, decompressed once
+    and checked (CRC, framing, log times): _ChunkCorrupt if any check fails.
 
     Done here rather than by ``mcap``'s ``breakup_chunk``, which copies every message's bytes
     through a BytesIO (a 512x512 image: ~25 % of the read time).
     """
-    _, _, uncompressed_size, _, compression_length = _CHUNK_HEAD.unpack_from(body, 0)
+    try:
+        start_ns, end_ns, uncompressed_size, crc, compression_length = _CHUNK_HEAD.unpack_from(body, 0)
+    except struct.error:
+        raise _ChunkCorrupt("is too short for a chunk header", 0, 0) from None
+
+    def corrupt(what: str) -> _ChunkCorrupt:
+        return _ChunkCorrupt(what, start_ns, end_ns)
+
     position = _CHUNK_HEAD.size
-    compression = body[position : position + compression_length].decode()
-    position += compression_length
-    (records_length,) = _RECORDS_LENGTH.unpack_from(body, position)
+    try:
+        compression = body[position : position + compression_length].decode()
+        position += compression_length
+        (records_length,) = _RECORDS_LENGTH.unpack_from(body, position)
+    except (UnicodeDecodeError, struct.error):
+        raise corrupt("has a corrupt header") from None
     position += _RECORDS_LENGTH.size
     compressed = memoryview(body)[position : position + records_length]
     if len(compressed) != records_length:
-        raise ValueError(f"chunk holds {len(compressed)} of its {records_length} record bytes")
-    if compression == "zstd":
-        data = _ZSTD.decompress(compressed, max_output_size=uncompressed_size)
-    elif compression == "lz4":
-        data = lz4.frame.decompress(compressed)
-    elif compression == "":
-        data = compressed
-    else:
-        raise ValueError(f"unsupported chunk compression {compression!r}")
+        raise corrupt(f"holds {len(compressed)} of its {records_length} record bytes")
+    try:
+        if compression == "zstd":
+            data = _ZSTD.decompress(compressed, max_output_size=uncompressed_size)
+        elif compression == "lz4":
+            data = lz4.frame.decompress(compressed)
+        elif compression == "":
+            data = bytes(compressed)
+        else:
+            raise corrupt(f"has an unsupported compression {compression!r}")
+    except (zstandard.ZstdError, RuntimeError, ValueError, MemoryError) as error:
+        raise corrupt(f"does not decompress ({compression}: {error})") from None
     if len(data) != uncompressed_size:
-        raise ValueError(f"chunk decompresses to {len(data)} bytes, not {uncompressed_size}")
+        raise corrupt(f"decompresses to {len(data)} bytes, not {uncompressed_size}")
+    if crc != 0 and zlib.crc32(data) != crc:
+        raise corrupt("failed its CRC")
     view = memoryview(data)
     records: list[object] = []
     position = 0
     while position < len(view):
+        if position + _PREFIX.size > len(view):
+            raise corrupt("ends inside a record header")
         opcode, length = _PREFIX.unpack_from(view, position)
         position += _PREFIX.size
         if position + length > len(view):
-            raise ValueError("a record runs past the end of its chunk")
-        if opcode == Opcode.MESSAGE:
-            records.append(_message(view, position, length))
-        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-            records.append(_parse(opcode, view[position : position + length]))
+            raise corrupt("holds a record that runs past the chunk's end")
+        try:
+            if opcode == Opcode.MESSAGE:
+                message = _message(view, position, length)
+                if not start_ns <= message.log_time <= end_ns:
+                    raise corrupt(
+                        f"holds a message at log time {message.log_time} ns, outside the chunk's"
+                        f" {start_ns}-{end_ns} ns"
+                    )
+                records.append(message)
+            elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                records.append(_parse(opcode, view[position : position + length]))
+        except (McapError, ValueError, struct.error, UnicodeDecodeError) as error:
+            raise corrupt(f"holds a corrupt {Opcode(opcode).name if opcode in Opcode._value2member_map_ else opcode} record ({error})") from None
         position += length
     return records
 
@@ -330,30 +439,92 @@ class RecordedTick:
     messages: tuple[Serialized, ...]
 
 
-def read_ticks(path: str | Path) -> Iterator[Tick]:
+def read_ticks(path: str | Path, complete: bool = False) -> Iterator[Tick]:
     """Every whole tick of the log, in the order written.
 
     Topics other than the tick topics are skipped. On a truncated log the ticks of its complete
-    chunks are yielded and iteration ends cleanly; a tick split by the cut is dropped. Arrays in
-    the ticks are read-only views on the message bytes.
+    chunks are yielded and iteration ends cleanly; a tick split by the cut is dropped. A
+    damaged chunk (see the module docstring) is skipped with a LogWarning naming the ticks
+    lost, or, with ``complete``, ends the read with a LogError. Arrays in the ticks are
+    read-only views on the message bytes.
     """
-    for recorded in read_recorded_ticks(path):
+    for recorded in read_recorded_ticks(path, complete):
         yield recorded.tick
 
 
-def read_recorded_ticks(path: str | Path) -> Iterator[RecordedTick]:
+def _refuse_damage(path: Path) -> Callable[[ChunkDamage], None]:
+    def refuse(damage: ChunkDamage) -> None:
+        raise LogError(
+            f"{path}: {damage.describe(_log_times(damage))}: this command needs every tick;"
+            " avs replay and avs recover skip the damaged chunk"
+        )
+
+    return refuse
+
+
+def _log_times(damage: ChunkDamage) -> str:
+    if damage.index < 0:
+        return ""
+    return f"log time {damage.start_ns / 1e9:.3f}–{damage.end_ns / 1e9:.3f} s"
+
+
+class _LostTicks:
+    """Turns skipped chunks into one warning each, naming the ticks (servo step indices)
+    between the last whole tick before the damage and the first one after it."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.last_step: int | None = None
+        self.reported = 0
+
+    def tick(self, scan: _RecordScan, step: int) -> None:
+        if self.reported < len(scan.damage):
+            first = 0 if self.last_step is None else self.last_step + 1
+            if step - 1 < first:
+                self._warn(scan, "no whole tick in it")
+            else:
+                self._warn(scan, f"ticks {first}–{step - 1}" if step - 1 > first else f"tick {first}")
+        self.last_step = step
+
+    def end(self, scan: _RecordScan) -> None:
+        if self.reported < len(scan.damage):
+            first = 0 if self.last_step is None else self.last_step + 1
+            self._warn(scan, f"ticks from {first} to the log's end")
+
+    def _warn(self, scan: _RecordScan, ticks: str) -> None:
+        new = scan.damage[self.reported :]
+        self.reported = len(scan.damage)
+        chunks = [d for d in new if d.index >= 0]
+        if chunks:
+            named = "; ".join(d.describe(ticks if i == 0 else "") for i, d in enumerate(chunks))
+            warnings.warn(f"{self.path}: {named}; skipped", LogWarning, stacklevel=4)
+        for damage in new:
+            if damage.index < 0:
+                warnings.warn(f"{self.path}: {damage.describe()}", LogWarning, stacklevel=4)
+
+
+def read_recorded_ticks(path: str | Path, complete: bool = False) -> Iterator[RecordedTick]:
     """Every whole tick of the log with its recorded messages (see :func:`read_ticks`)."""
     if _is_bag(path):
         for tick, messages in bag_reader.read_bag_ticks(Path(path)):
             yield RecordedTick(tick, messages)
         return
-    with _RecordScan(_mcap_file(path)) as scan:
+    mcap_path = _mcap_file(path)
+    on_damage = _refuse_damage(Path(path)) if complete else None
+    lost = _LostTicks(Path(path))
+    with _RecordScan(mcap_path, on_damage) as scan:
         pending: dict[int, dict[str, Any]] = {}
         raw: dict[int, list[Serialized]] = {}
+        seen_damage = 0
         for channel, schema_name, message in scan.messages():
             topic = channel.topic
             if topic not in TICK_TOPICS:
                 continue
+            if len(scan.damage) != seen_damage:
+                # a tick split by a skipped chunk never completes: forget its parts
+                seen_damage = len(scan.damage)
+                pending.clear()
+                raw.clear()
             expected = TOPICS[topic]
             if schema_name != expected:
                 raise LogError(
@@ -367,8 +538,11 @@ def read_recorded_ticks(path: str | Path) -> Iterator[RecordedTick]:
             parts[topic] = deserialize(message.data, expected)
             if len(parts) == len(REQUIRED_TICK_TOPICS):
                 del pending[stamp]
-                yield RecordedTick(tick_from_messages(stamp, parts), tuple(raw.pop(stamp)))
-        if pending and scan.has_footer():
+                tick = tick_from_messages(stamp, parts)
+                lost.tick(scan, int(tick.servo.step))
+                yield RecordedTick(tick, tuple(raw.pop(stamp)))
+        lost.end(scan)
+        if pending and scan.has_footer() and not scan.damage:
             stamp, parts = next(iter(pending.items()))
             missing = ", ".join(sorted(REQUIRED_TICK_TOPICS - parts.keys()))
             raise LogError(f"{scan.path}: the tick at {stamp} ns lacks {missing}")

@@ -4,10 +4,16 @@ or index (ROS 1 bag, see :mod:`.ros1_recover`).
 Most MCAP readers need the summary section and footer a killed run never wrote. The copy holds
 every record the cut file holds whole (metadata, schemas, channels, messages of its complete
 chunks, less a tick the cut split), rewritten by ``mcap``'s writer, so every reader opens it.
+A chunk that fails its checks (CRC, decompression, framing) is kept out, never re-checksummed
+into the copy, and reported. The copy is written to a temp file and renamed into place: the
+input is read in full before anything lands at ``destination``, which must not exist, nor be
+the input (the same inode) or lie inside an input bag. Nothing complete to copy: LogError,
+nothing written.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from mcap.records import Channel, Message, Metadata, Schema
@@ -18,28 +24,52 @@ from avs_cli.errors import LogError
 from avs_cli.logio import ros1_recover
 from avs_cli.logio.convert import REQUIRED_TICK_TOPICS, TICK_TOPICS
 from avs_cli.logio.mcap_sink import CHUNK_SIZE_BYTES
-from avs_cli.logio.reader import _mcap_file, _RecordScan, log_format
+from avs_cli.logio.reader import ChunkDamage, _mcap_file, _RecordScan, log_format
+from avs_cli.logio.safe_io import atomic_path, check_apart, new_file, refuse_existing
 
 
-def recover_mcap(source: str | Path, destination: str | Path) -> int:
+@dataclass(frozen=True)
+class Recovered:
+    """What :func:`recover_log` wrote: messages and whole ticks copied, chunks kept out."""
+
+    messages: int
+    ticks: int
+    damaged: tuple[ChunkDamage, ...] = ()
+
+
+def _checked_destination(source: Path, destination: Path) -> None:
+    check_apart(destination, [source], "--out")
+    refuse_existing(destination, "--out")
+
+
+def recover_mcap(source: str | Path, destination: str | Path) -> Recovered:
     """Write the whole records of the MCAP log ``source`` to a finished ``destination``.
 
-    Returns the number of messages copied. ``source`` may also be an unfinished ROS 2 bag
-    directory (its MCAP storage file is copied). LogError if ``source`` is a bag or unreadable,
-    or ``destination`` is ``source``.
+    ``source`` may also be an unfinished ROS 2 bag directory (its MCAP storage file is
+    copied). LogError if ``source`` is a bag or unreadable or holds no whole tick;
+    OutputError if ``destination`` exists or is (inside) the input.
     """
     source, destination = Path(source), Path(destination)
     if log_format(source) != "mcap":
         raise LogError(f"{source} is a finished bag; recover copies MCAP logs and unfinished ROS 1 bags")
     mcap_source = _mcap_file(source)
-    if destination.resolve() == mcap_source.resolve():
-        raise LogError(f"recover would overwrite its input {source}; choose another --out")
+    _checked_destination(source, destination)
+    _checked_destination(mcap_source, destination)
     complete = _complete_tick_stamps(mcap_source)
+    if not complete:
+        raise LogError(f"{source} holds no whole tick: nothing to recover (nothing written)")
+    with atomic_path(destination, kept="the input is unchanged") as temp:
+        result = _copy_mcap(mcap_source, temp, complete)
+    return result
+
+
+def _copy_mcap(mcap_source: Path, destination: Path, complete: set[int]) -> Recovered:
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     copied = 0
+    ticks: set[int] = set()
     try:
-        with _RecordScan(mcap_source) as scan, open(destination, "wb") as stream:
+        with _RecordScan(mcap_source) as scan, new_file(destination) as stream:
             writer = Writer(stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD)
             writer.start(profile=Profile.ROS2)
             for record in scan.records():
@@ -68,10 +98,13 @@ def recover_mcap(source: str | Path, destination: str | Path) -> int:
                         record.sequence,
                     )
                     copied += 1
+                    if topic in TICK_TOPICS:
+                        ticks.add(record.log_time)
             writer.finish()
+            damaged = tuple(scan.damage)
     except OSError as error:
         raise LogError(f"cannot write {destination}: {error.strerror}") from error
-    return copied
+    return Recovered(copied, len(ticks), damaged)
 
 
 def _complete_tick_stamps(path: Path) -> set[int]:
@@ -84,13 +117,15 @@ def _complete_tick_stamps(path: Path) -> set[int]:
     return {stamp for stamp, topics in seen.items() if topics >= REQUIRED_TICK_TOPICS}
 
 
-def recover_log(source: str | Path, destination: str | Path) -> int:
+def recover_log(source: str | Path, destination: str | Path) -> Recovered:
     """A complete copy of a killed run's log: an MCAP (or a ROS 2 bag's MCAP storage) through
-    :func:`recover_mcap`, an unindexed ROS 1 bag through :func:`~.ros1_recover.reindex`.
-    Returns the number of messages copied."""
-    source = Path(source)
+    :func:`recover_mcap`, an unindexed ROS 1 bag through :func:`~.ros1_recover.reindex`."""
+    source, destination = Path(source), Path(destination)
     if log_format(source) == "rosbag1":
         if not ros1_recover.is_unindexed(source):
             raise LogError(f"{source} is a finished ROS 1 bag (it has its index); nothing to recover")
-        return ros1_recover.reindex(source, destination)
+        _checked_destination(source, destination)
+        with atomic_path(destination, kept="the input is unchanged") as temp:
+            messages, ticks = ros1_recover.reindex(source, temp)
+        return Recovered(messages, ticks)
     return recover_mcap(source, destination)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import bz2
 import io
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +32,6 @@ from rosbags.rosbag1 import Writer
 from rosbags.rosbag1.reader import Header, ReaderError, RecordType
 
 from avs_cli.errors import LogError
-from avs_cli.logio.bag_common import replace_previous_log
 from avs_cli.logio.convert import REQUIRED_TICK_TOPICS, TICK_TOPICS
 from avs_cli.logio.rosbag1_sink import CHUNK_SIZE_BYTES, roslz4_compress
 
@@ -71,10 +71,13 @@ def is_unindexed(path: str | Path) -> bool:
 def _decompress(compression: str, data: bytes, path: Path) -> bytes:
     if compression == "none":
         return data
-    if compression == "lz4":
-        return lz4.frame.decompress(data)
-    if compression == "bz2":
-        return bz2.decompress(data)
+    try:
+        if compression == "lz4":
+            return lz4.frame.decompress(data)
+        if compression == "bz2":
+            return bz2.decompress(data)
+    except (RuntimeError, OSError, ValueError, EOFError) as error:  # lz4: RuntimeError, bz2: OSError
+        raise LogError(f"{path}: a {compression} chunk does not decompress (the bag is corrupt): {error}") from None
     raise LogError(f"{path}: chunk compression {compression!r} is not one ROS 1 bags use")
 
 
@@ -141,15 +144,16 @@ def _complete_tick_stamps(source: Path) -> set[int]:
     return {stamp for stamp, seen in topics.items() if REQUIRED_TICK_TOPICS <= seen}
 
 
-def reindex(source: str | Path, destination: str | Path) -> int:
+def reindex(source: str | Path, destination: str | Path) -> tuple[int, int]:
     """Write the messages of the complete chunks of the unfinished ROS 1 bag ``source`` into
-    a finished, indexed bag ``destination``, less a tick the cut split; returns the number of
-    messages copied."""
+    a finished, indexed bag ``destination`` (which must not exist), less a tick the cut split;
+    returns the number of messages and of whole ticks copied. LogError if no tick is whole."""
     source, destination = Path(source), Path(destination)
-    if destination.resolve() == source.resolve():
-        raise LogError(f"recover would overwrite its input {source}; choose another --out")
+    if os.path.lexists(destination) or _same_file(source, destination):
+        raise LogError(f"recover would overwrite {destination}; choose another --out")
     complete = _complete_tick_stamps(source)
-    replace_previous_log(destination)
+    if not complete:
+        raise LogError(f"{source} holds no whole tick: nothing to recover (nothing written)")
     writer = Writer(destination)
     writer.set_compression(Writer.CompressionFormat.LZ4)
     writer.compressor = roslz4_compress  # as Rosbag1Sink: chunks ROS 1's roslz4 reads
@@ -177,4 +181,11 @@ def reindex(source: str | Path, destination: str | Path) -> int:
     finally:
         if writer.bio is not None:
             writer.close()
-    return copied
+    return copied, len(complete)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False

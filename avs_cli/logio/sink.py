@@ -6,12 +6,12 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
-from typing import Protocol
+from typing import Final, Protocol
 
 from avs_cli.core.records import ServoStep
-from avs_cli.errors import LogError
+from avs_cli.errors import LogError, OutputError
 from avs_cli.logio import msgs
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata, replace_previous_log
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata
 from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
     TOPICS,
@@ -21,6 +21,7 @@ from avs_cli.logio.convert import (
     serialize_tick,
 )
 from avs_cli.logio.records import Tick
+from avs_cli.logio.safe_io import output_error, refuse_existing
 
 
 class LogSink(Protocol):
@@ -50,11 +51,15 @@ class LogSink(Protocol):
     ) -> None: ...
 
 
+#: What a log cut by a write error still holds.
+_KEPT: Final = "the log holds the ticks of its complete chunks (avs recover makes a finished copy)"
+
+
 class SinkBase:
     """The lifecycle every sink shares (a :class:`LogSink`).
 
-    The constructor only stores its arguments; ``__enter__`` replaces a previous log at the
-    path, opens the format's writer (:meth:`_open_writer`: anything with
+    The constructor only stores its arguments; ``__enter__`` refuses a path that exists
+    (a log is never overwritten: it goes into a fresh folder, see :mod:`.safe_io`), opens the format's writer (:meth:`_open_writer`: anything with
     ``write(connection, stamp_ns, data)`` and ``close()``) and adds our connections;
     ``__exit__`` always finishes the log and never masks the error that ended the ``with``
     block. The scenario goes out once, before the first message, at that message's stamp.
@@ -104,14 +109,14 @@ class SinkBase:
         if self._writer is not None:
             raise LogError(f"{type(self).__name__} for {self._path} is already open")
         metadata = checked_metadata(self.KIND, self._metadata)
+        refuse_existing(self._path, "log")
         try:
-            replace_previous_log(self._path)
             writer = self._open_writer(metadata)
             for topic, msgtype in TOPICS.items():
                 self._connect(writer, topic, msgtype)
         except OSError as error:
-            raise LogError(f"cannot create log {self._path}: {error.strerror}") from error
-        except LogError:
+            raise output_error(self._path, error) from error
+        except (LogError, OutputError):
             raise
         except Exception as error:  # rosbags raises its own WriterError
             raise LogError(f"cannot create log {self._path}: {error}") from error
@@ -165,6 +170,8 @@ class SinkBase:
         except Exception as error:  # OSError, rosbags' WriterError, our LogError
             # Don't mask the error that ended the with block; report ours only if it's the first.
             if exc is None:
+                if isinstance(error, OSError):
+                    raise output_error(self._path, error, kept=_KEPT) from error
                 raise LogError(f"cannot finish log {self._path}: {error}") from error
 
     def _ensure_scenario(self, writer, stamp_ns: int) -> None:
@@ -176,4 +183,4 @@ class SinkBase:
         try:
             writer.write(self._connect(writer, message.topic, message.msgtype), message.stamp_ns, message.data)
         except OSError as error:
-            raise LogError(f"cannot write log {self._path}: {error.strerror}") from error
+            raise output_error(self._path, error, kept=_KEPT) from error

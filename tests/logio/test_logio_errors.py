@@ -11,7 +11,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import Writer
 from test_logio_roundtrip import assert_same_tick
 
-from avs_cli.errors import LogError
+from avs_cli.errors import LogError, OutputError
 from avs_cli.logio import msgs
 from avs_cli.logio.convert import TOPICS, serialize_scenario, serialize_tick
 from avs_cli.logio.mcap_sink import McapSink
@@ -46,7 +46,7 @@ def test_metadata_values_must_be_strings(tmp_path) -> None:
 
 
 def test_an_uncreatable_log_path_raises(tmp_path) -> None:
-    with pytest.raises(LogError, match="cannot create log"):
+    with pytest.raises(OutputError, match="cannot create .*a.mcap: its folder .*missing_dir does not exist"):
         with McapSink(tmp_path / "missing_dir" / "a.mcap", METADATA):
             pass
 

@@ -22,7 +22,7 @@ from logio_factories import METADATA, SCENARIO_YAML, VARIANTS, build_tick, write
 from rosbags.highlevel import AnyReader
 from test_logio_roundtrip import assert_same_tick
 
-from avs_cli.errors import LogError
+from avs_cli.errors import LogError, OutputError
 from avs_cli.experiment.scenario import LogModel
 from avs_cli.logio import msgs
 from avs_cli.logio.convert import TOPICS, deserialize, typestore
@@ -203,22 +203,24 @@ def test_the_sink_table_covers_every_format_the_scenario_allows():
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-def test_writing_a_log_again_replaces_the_previous_one(tmp_path, make_tick, variant):
+def test_a_sink_never_overwrites_an_existing_log(tmp_path, make_tick, variant):
     fmt, storage, name = VARIANTS[variant]
-    for count in (3, 2):
+    with open_sink(fmt, tmp_path / name, METADATA, storage) as sink:
+        for k in range(3):
+            sink.write(make_tick(k))
+    with pytest.raises(OutputError, match="exists .*does not overwrite it"):
         with open_sink(fmt, tmp_path / name, METADATA, storage) as sink:
-            for k in range(count):
-                sink.write(make_tick(k))
-    assert len(list(read_ticks(tmp_path / name))) == 2
+            sink.write(make_tick(0))
+    assert len(list(read_ticks(tmp_path / name))) == 3
 
 
-def test_a_bag_sink_does_not_replace_a_folder_of_other_files(tmp_path):
+def test_a_bag_sink_does_not_touch_a_folder_of_other_files(tmp_path):
     (tmp_path / "results").mkdir()
     (tmp_path / "results" / "notes.txt").write_text("keep me")
-    with pytest.raises(LogError, match="not a previous ROS 2 bag"):
+    with pytest.raises(OutputError, match="exists"):
         with open_sink("rosbag2", tmp_path / "results", METADATA):
             pass
-    assert (tmp_path / "results" / "notes.txt").exists()
+    assert (tmp_path / "results" / "notes.txt").read_text() == "keep me"
 
 
 @pytest.mark.parametrize("variant", ["rosbag2-mcap", "rosbag2-sqlite3", "rosbag1"])

@@ -62,8 +62,9 @@ def test_a_killed_bag_yields_the_ticks_of_its_complete_chunks(bags):
 def test_recover_writes_an_indexed_bag_that_rosbags_opens_with_the_same_ticks(bags, tmp_path):
     _, _, killed = bags
     fixed = tmp_path / "fixed.bag"
-    copied = recover_log(killed, fixed)
-    assert copied > 0 and not is_truncated(fixed)
+    recovered = recover_log(killed, fixed)
+    assert recovered.messages > 0 and recovered.ticks == len(list(read_ticks(killed)))
+    assert not is_truncated(fixed)
     with AnyReader([fixed]) as reader:
         topics = {c.topic for c in reader.connections}
     assert {"/camera/image", "/avs/step", "/avs/scenario"} <= topics
