@@ -133,6 +133,9 @@ def row_of(run: PlannedRun, target: Target, outcome: RunOutcome, out_dir: Path) 
         "error": outcome.error,
         "wall_s": round(outcome.wall_s, 3),
         "metrics": {m: _finite(expect.metric_value(summary, m, keys)) for m in KEY_METRICS},
+        # what the target's aggregate expectations read, kept so that aggregating needs no re-reading
+        "aggregate_inputs": {e.metric: _finite(expect.metric_value(summary, e.metric, keys))
+                             for e in target.aggregates},
         "expectations": records,
         "expectations_pass": expect.all_pass(records),
         "run_dir": None if run_dir is None else str(run_dir.relative_to(out_dir)),
@@ -143,18 +146,7 @@ def row_of(run: PlannedRun, target: Target, outcome: RunOutcome, out_dir: Path) 
 # ---- aggregates -----------------------------------------------------------------------------
 
 
-def _summary_of(out_dir: Path, row: dict) -> dict | None:
-    if row["status"] != "completed" or not row.get("run_dir"):
-        return None
-    try:
-        summary = json.loads((out_dir / row["run_dir"] / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-    summary["verdict"] = row["verdict"]
-    return summary
-
-
-def aggregates(plan: Plan, rows: Sequence[dict], out_dir: Path) -> list[dict]:
+def aggregates(plan: Plan, rows: Sequence[dict]) -> list[dict]:
     """Per parameter set (a run without its seed): each key metric's mean, std, min, max over
     the seeds, and the target's aggregate expectations judged on them."""
     by_group: dict[str, list[dict]] = {}
@@ -178,10 +170,10 @@ def aggregates(plan: Plan, rows: Sequence[dict], out_dir: Path) -> list[dict]:
                     "max": max(nums),
                     "n": len(nums),
                 }
-            records: list[dict] = []
-            if target.aggregates:
-                summaries = [_summary_of(out_dir, r) for r in members]
-                records = expect.evaluate_aggregates(target.aggregates, summaries, target.keys[g])
+            records = [dict(expect.judge(e, expect.aggregate([r.get("aggregate_inputs", {}).get(e.metric)
+                                                              for r in members], e.aggregate or "mean")),
+                            runs=len(members))
+                       for e in target.aggregates]
             first = next(run for run in target.runs if run.group == g)
             out.append({
                 "target": target.name,
@@ -431,7 +423,7 @@ def _write_index(plan: Plan, rows_by_id: dict[str, dict], out_dir: Path, command
                  figures: Sequence[str] = (), interrupted: bool = False) -> dict:
     order = {r.run_id: i for i, r in enumerate(plan.runs)}
     rows = sorted(rows_by_id.values(), key=lambda r: order.get(r["run_id"], 1 << 30))
-    aggs = aggregates(plan, rows, out_dir)
+    aggs = aggregates(plan, rows)
     index = {
         "batch": batch,
         "command": command,
@@ -557,7 +549,7 @@ def _finish(plan: Plan, rows: dict[str, dict], out_dir: Path, command: str, batc
             interrupted: bool, junit: Path | None) -> BatchResult:
     made: list[str] = []
     if figures and not interrupted:
-        made = sweep_figures(plan, aggregates(plan, list(rows.values()), out_dir), out_dir)
+        made = sweep_figures(plan, aggregates(plan, list(rows.values())), out_dir)
     index = _write_index(plan, rows, out_dir, command, batch, made, interrupted)
     if junit is not None:
         write_atomic(junit, junit_xml(index))
