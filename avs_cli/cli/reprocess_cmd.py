@@ -25,7 +25,10 @@ def reprocess_command(
     out_dir: Annotated[
         Path | None, typer.Option("--out", "-o", help="Output folder [default: next to LOG, reprocess-<hash>].")
     ] = None,
-    no_log: Annotated[bool, typer.Option("--no-log", help="Skip the reprocess log (diff.json and diff.png only).")] = False,
+    no_log: Annotated[bool, typer.Option("--no-log", help="Skip the reprocess log: diff.json only (decodes only the images and the recorded steps).")] = False,
+    figure: Annotated[
+        bool | None, typer.Option("--figure/--no-figure", help="Draw diff.png [default: with the log, not with --no-log].")
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
     image_topic: Annotated[
         str | None, typer.Option("--image-topic", help="A bag avs did not write: its sensor_msgs/Image topic "
@@ -55,7 +58,8 @@ def reprocess_command(
         return
     _, recorded = recorded_scenario(log)
     with progress_bar(f"avs reprocess {log.name}", recorded.n_ticks, enabled=not quiet) as progress:
-        result = reprocess(log, overrides, out_dir=out_dir, progress=progress, write_log=not no_log)
+        result = reprocess(log, overrides, out_dir=out_dir, progress=progress, write_log=not no_log,
+                           figure=figure)
     diff = result.diff
     if not quiet:
         out.print(f"open loop re-run of {log.name}: {diff['ticks']} ticks, "

@@ -62,7 +62,6 @@ from avs_cli.core.step import (
 from avs_cli.errors import AvsError, LogError, ScenarioError
 from avs_cli.experiment import build
 from avs_cli.experiment.metrics import phases
-from avs_cli.experiment.plots import command_diff_figure
 from avs_cli.experiment.scenario import (
     Scenario,
     apply_override,
@@ -70,6 +69,7 @@ from avs_cli.experiment.scenario import (
     scenario_from_mapping,
 )
 from avs_cli.logio import reader
+from avs_cli.logio.frames import ServoFrame, read_servo_frames
 from avs_cli.logio.records import Tick
 from avs_cli.logio.sinks import LogFormat, open_sink
 
@@ -195,10 +195,49 @@ def _max_abs(recorded: object, new: object) -> float | None:
     return float(delta.max()) if delta.size else 0.0
 
 
+def _stacked_difference(
+    name: str, recorded: Sequence[ServoStep], new: Sequence[ServoStep]
+) -> dict | None:
+    """:func:`step_differences` for one field, all ticks at once; None when the field's values
+    are not equal-shaped numeric arrays in both (then the per-tick comparison decides)."""
+    a0, b0 = getattr(recorded[0], name), getattr(new[0], name)
+    if not (isinstance(a0, np.ndarray) and isinstance(b0, np.ndarray)) or a0.dtype.kind not in "fiub":
+        return None
+    try:
+        rec = np.stack([getattr(s, name) for s in recorded])
+        cur = np.stack([np.asarray(getattr(s, name)) for s in new])
+    except ValueError:  # ragged: shapes vary between ticks
+        return None
+    if rec.shape != cur.shape:
+        return None
+    cur_cast = np.ascontiguousarray(cur, dtype=rec.dtype).reshape(len(rec), -1)
+    rec_flat = np.ascontiguousarray(rec).reshape(len(rec), -1)
+    # bit for bit, per tick (NaN equals NaN, -0.0 differs from 0.0), as _field_equal
+    differs = np.any(rec_flat.view(np.uint8).reshape(len(rec), -1) != cur_cast.view(np.uint8).reshape(len(rec), -1),
+                     axis=1) if rec_flat.size else np.zeros(len(rec), bool)
+    steps = [s.step for s in recorded]
+    first = steps[int(np.argmax(differs))] if differs.any() else None
+    largest = 0.0
+    if differs.any() and rec.dtype.kind != "b":
+        delta = np.abs(rec_flat[differs].astype(float) - cur.reshape(len(rec), -1)[differs].astype(float))
+        delta = delta[np.isfinite(delta)]
+        largest = float(delta.max()) if delta.size else 0.0
+    return {"ticks_differing": int(differs.sum()), "first_differing_step": first, "max_abs_difference": largest}
+
+
 def step_differences(recorded: Sequence[ServoStep], new: Sequence[ServoStep]) -> dict[str, dict]:
-    """Per ServoStep field: ticks where it is not bit-identical, first such tick, largest |Δ|."""
+    """Per ServoStep field: ticks where it is not bit-identical, first such tick, largest |Δ|.
+
+    Equal-shaped numeric arrays are compared for all ticks at once; other fields tick by tick.
+    """
     out: dict[str, dict] = {}
+    count = min(len(recorded), len(new))
+    recorded, new = recorded[:count], new[:count]
     for name in STEP_FIELDS:
+        stacked = _stacked_difference(name, recorded, new) if count else None
+        if stacked is not None:
+            out[name] = stacked
+            continue
         differing, largest, first = 0, 0.0, None
         comparable = True
         for rec, cur in zip(recorded, new):
@@ -282,14 +321,18 @@ def reprocess(
     out_dir: Path | None = None,
     progress: Callable[[int, int], None] | None = None,
     write_log: bool = True,
-    figure: bool = True,
+    figure: bool | None = None,
 ) -> ReprocessResult:
     """Re-run the recorded images of ``log`` through ``servo_step`` with ``overrides``.
 
     Writes the reprocess log (unless ``write_log`` is False: the recorded ticks unchanged plus
     ``/reprocess/step``, in the recorded log's format, see the module docstring), scenario.yaml,
-    diff.json, diff.png.
+    diff.json and diff.png (``figure``; None: with the log only, since drawing it costs more
+    than the re-run). Without the log only the images and the recorded steps are decoded
+    (:func:`~avs_cli.logio.frames.read_servo_frames`).
     """
+    if figure is None:
+        figure = write_log
     log = Path(log)
     _check_not_a_reprocess_log(log)
     recorded_yaml, rec_scenario = recorded_scenario(log)
@@ -319,8 +362,10 @@ def reprocess(
     with sink if sink is not None else nullcontext():
         state: ServoState | None = None
         applied_prev: np.ndarray | None = None
-        for k, recorded_tick in enumerate(reader.read_recorded_ticks(log)):
-            tick = recorded_tick.tick
+        frames = reader.read_recorded_ticks(log) if sink is not None else read_servo_frames(log)
+        for k, recorded_tick in enumerate(frames):
+            # a RecordedTick (its messages are copied into the new log) or a ServoFrame
+            tick = recorded_tick.tick if sink is not None else recorded_tick
             if tick.servo.step != k:
                 raise LogError(f"{log}: tick {k} holds servo step {tick.servo.step}; the log has a gap")
             if state is None:
@@ -349,6 +394,8 @@ def reprocess(
     diff = build_diff(log, overrides, rec_scenario, recorded, steps, t_s, joints, note)
     (out_dir / "diff.json").write_text(json.dumps(diff, indent=2) + "\n")
     if figure:
+        from avs_cli.experiment.plots import command_diff_figure  # matplotlib: only when drawn
+
         command_diff_figure(
             t_s,
             np.asarray([s.command_applied for s in recorded]),
@@ -361,7 +408,7 @@ def reprocess(
     return ReprocessResult(out_dir, log_path, diff, tuple(recorded), tuple(steps), t_s)
 
 
-def _check_dimensions(log: Path, tick: Tick, params: ServoParams) -> None:
+def _check_dimensions(log: Path, tick: Tick | ServoFrame, params: ServoParams) -> None:
     n_recorded = int(np.size(tick.servo.command_applied))
     if n_recorded != params.n_joints:
         raise ScenarioError(
@@ -457,7 +504,7 @@ def reprocess_many(
     stamps: list[int] = []
     joints: tuple[str, ...] = ()
     applied_prev: np.ndarray | None = None
-    for k, tick in enumerate(reader.read_ticks(log)):
+    for k, tick in enumerate(read_servo_frames(log)):
         if k == 0:
             joints = tick.controlled_joints
             for i, p in enumerate(params):
