@@ -76,7 +76,7 @@ def run(
     with progress_bar(f"avs run {s.name}", s.n_ticks, enabled=not quiet) as progress:
         result = run_scenario(s, out_dir, progress=progress, figures=not no_figures, force=force)
     if result.stopped_by is not None:
-        ticks = len(result.trace)
+        ticks = len(result.trace.t_s)
         typer.echo(
             f"avs: {signal.Signals(result.stopped_by).name}: {result.summary.get('outcome')}; "
             f"{result.log_path} is finished and holds {ticks} whole ticks; summary.json written",

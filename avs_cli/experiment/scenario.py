@@ -181,7 +181,8 @@ class LogModel(StrictModel):
 class Scenario(StrictModel):
     """A whole experiment. See the README's scenario reference for every field."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    # first character not a dot: "..", "." or ".x" would leave results/ or hide the run
+    name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
     description: str = ""
     seed: int = 0
     duration_s: float = Field(gt=0.0)
