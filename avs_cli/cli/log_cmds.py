@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 from typing import Annotated, Optional
@@ -87,6 +88,10 @@ def replay(
         bool, typer.Option("--serve", help="Serve the recording to a browser viewer on localhost until Ctrl-C.")
     ] = False,
     web_port: Annotated[int, typer.Option("--web-port", help="With --serve: the web viewer's port.")] = 9090,
+    host: Annotated[
+        str, typer.Option("--host", help="With --serve: the address to listen on (not loopback: reachable from the network).")
+    ] = "127.0.0.1",
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing non-empty --plots folder.")] = False,
     grpc_port: Annotated[int, typer.Option("--grpc-port", help="With --serve: the recording's gRPC port.")] = 9876,
     start: Annotated[Optional[float], typer.Option("--start", help="Start [s from the first tick].")] = None,
     end: Annotated[Optional[float], typer.Option("--end", help="End [s from the first tick].")] = None,
@@ -99,6 +104,8 @@ def replay(
     from avs_cli.experiment.replay import (  # lazy (see avs_cli.cli)
         Selection,
         replay_plots,
+        RerunServer,
+        is_loopback,
         replay_rerun,
     )
 
@@ -107,19 +114,20 @@ def replay(
         raise LogError("nothing to do: give --plots DIR, --rrd FILE, --spawn or --serve")
     selection = Selection.of(start, end, topics)
     if plots is not None:
-        written = replay_plots(log, plots, selection)
+        written = replay_plots(log, plots, selection, force=force)
         out.print("wrote " + ", ".join(str(p) for p in written))
     if rrd is not None or spawn or serve:
-        ports = (grpc_port, web_port) if serve else None
-
-        def serving(url: str) -> None:
-            out.print(f"serving: open http://127.0.0.1:{web_port}/?url={url} (Ctrl-C to stop)")
-
-        count = replay_rerun(log, rrd, selection, spawn=spawn, serve_ports=ports, on_serve=serving)
-        out.print(f"logged {count} ticks to rerun" + (f": {rrd}" if rrd is not None else ""))
-        if serve:
-            try:
-                while True:
-                    time.sleep(1.0)
-            except KeyboardInterrupt:
-                out.print("stopped serving")
+        if serve and not is_loopback(host):
+            typer.echo(f"avs: warning: serving on {host}: anyone who can reach this machine can watch", err=True)
+        with contextlib.ExitStack() as stack:
+            server = stack.enter_context(RerunServer(host, grpc_port, web_port)) if serve else None
+            if server is not None:
+                typer.echo(f"serving: open {server.viewer_url} (Ctrl-C to stop)")
+            count = replay_rerun(log, rrd, selection, spawn=spawn, server=server)
+            typer.echo(f"logged {count} ticks to rerun" + (f": {rrd}" if rrd is not None else ""))
+            if server is not None:
+                try:
+                    while True:
+                        time.sleep(1.0)
+                except KeyboardInterrupt:
+                    typer.echo("stopped serving")

@@ -26,7 +26,14 @@ entity                         what                                             
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -46,6 +53,7 @@ from avs_cli.logio.convert import (
     TOPICS,
 )
 from avs_cli.logio.reader import read_scenario_yaml, read_ticks, summarize
+from avs_cli.logio.safe_io import atomic_path, check_apart, create_run_folder, refuse_existing
 from avs_cli.logio.records import Tick
 
 _NS_PER_S: Final = 1_000_000_000
@@ -113,9 +121,13 @@ def selected_ticks(path: Path, selection: Selection) -> Iterator[Tick]:
         yield tick
 
 
-def replay_plots(path: str | Path, out_dir: str | Path, selection: Selection = Selection()) -> list[Path]:
-    """Write affine.png and points.png for the selected part of the log; their paths."""
+def replay_plots(
+    path: str | Path, out_dir: str | Path, selection: Selection = Selection(), force: bool = False
+) -> list[Path]:
+    """Write affine.png and points.png for the selected part of the log into ``out_dir``, a
+    new or empty folder (``force``: replaced when done); their paths."""
     path, out_dir = Path(path), Path(out_dir)
+    check_apart(out_dir, [path], "--plots")
     needed = {TOPIC_SERVO_STEP, TOPIC_TRUTH_STEP}
     if not needed <= selection.topics:
         raise LogError(f"the figures need the topics {', '.join(sorted(needed))}")
@@ -127,11 +139,11 @@ def replay_plots(path: str | Path, out_dir: str | Path, selection: Selection = S
     if not len(builder):
         raise LogError(f"{path}: no ticks in the selected range: nothing to plot")
     trace = builder.build()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    return [
-        affine_figure(trace, scenario, out_dir / "affine.png"),
-        points_figure(trace, scenario, out_dir / "points.png"),
-    ]
+    with create_run_folder(out_dir, force) as folder:
+        for name, figure in (("affine.png", affine_figure), ("points.png", points_figure)):
+            with atomic_path(folder.work / name) as temp:
+                figure(trace, scenario, temp)
+    return [out_dir / "affine.png", out_dir / "points.png"]
 
 
 def _import_rerun():  # noqa: ANN202 - the module
@@ -147,12 +159,11 @@ def replay_rerun(
     rrd: Path | None = None,
     selection: Selection = Selection(),
     spawn: bool = False,
-    serve_ports: tuple[int, int] | None = None,
-    on_serve: Callable[[str], None] | None = None,
+    server: RerunServer | None = None,
 ) -> int:
-    """Log the selected part of the log to rerun: into ``rrd``, a spawned viewer, and/or
-    served to a browser viewer on localhost (``serve_ports`` = (gRPC port, web viewer port);
-    ``on_serve`` gets the recording's URL; the caller keeps the process alive to serve).
+    """Log the selected part of the log to rerun: into ``rrd`` (written as a temp file renamed
+    into place; it must not exist), a spawned viewer, and/or a running :class:`RerunServer`
+    (which keeps the recording for late viewers until it is stopped).
 
     Returns the number of ticks logged.
     """
@@ -161,30 +172,121 @@ def replay_rerun(
     _checked_start_ns(path)
     scenario = _embedded_scenario(path)
     half_template = scenario.tracker.template_px / 2.0
-    recording = rr.RecordingStream(application_id="avs", recording_id=path.stem)
-    if spawn:
-        recording.spawn()
-    if serve_ports is not None:
-        grpc_port, web_port = serve_ports
-        url = recording.serve_grpc(grpc_port=grpc_port)
-        rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=url)
-        if on_serve is not None:
-            on_serve(url)
     if rrd is not None:
-        recording.save(str(rrd))
-    topics = selection.topics
-    first_ns: int | None = None
-    count = 0
-    for tick in selected_ticks(path, selection):
-        first_ns = tick.stamp_ns if first_ns is None else first_ns
-        recording.set_time(SIM_TIMELINE, duration=(tick.stamp_ns - first_ns) / _NS_PER_S)
-        recording.set_time(TICK_TIMELINE, sequence=int(tick.servo.step))
-        _log_tick(rr, recording, tick, topics, half_template)
-        count += 1
-    recording.flush()
-    if serve_ports is None:
-        recording.disconnect()
+        check_apart(rrd, [path], "--rrd")
+        refuse_existing(rrd, "--rrd")
+    recording = rr.RecordingStream(application_id="avs", recording_id=path.stem)
+    with contextlib.ExitStack() as stack:
+        sinks = []
+        if rrd is not None:
+            temp = stack.enter_context(atomic_path(rrd))
+            sinks.append(rr.FileSink(str(temp)))
+        if server is not None:
+            sinks.append(rr.GrpcSink(server.url))
+        if sinks:
+            recording.set_sinks(*sinks)
+        if spawn:
+            recording.spawn()
+        topics = selection.topics
+        first_ns: int | None = None
+        count = 0
+        for tick in selected_ticks(path, selection):
+            first_ns = tick.stamp_ns if first_ns is None else first_ns
+            recording.set_time(SIM_TIMELINE, duration=(tick.stamp_ns - first_ns) / _NS_PER_S)
+            recording.set_time(TICK_TIMELINE, sequence=int(tick.servo.step))
+            _log_tick(rr, recording, tick, topics, half_template)
+            count += 1
+        recording.flush()
+        recording.disconnect()  # the .rrd is complete; the server keeps what it was sent
     return count
+
+
+#: Addresses that only this machine reaches.
+LOOPBACK_HOSTS: Final = ("127.0.0.1", "localhost", "::1")
+#: How long a rerun server may take to listen [s].
+SERVER_START_TIMEOUT_S: Final = 30.0
+
+
+class RerunServer:
+    """A rerun gRPC server and web viewer in their own process, bound to ``host``.
+
+    rerun's in-process ``serve_grpc``/``serve_web_viewer`` (0.41) listen on every interface
+    and the gRPC server goes away with its recording stream, so the viewer found nothing once
+    logging ended; the ``rerun`` CLI takes ``--bind``, buffers what it is sent for late
+    viewers, and serves until it is stopped. A context manager: leaving it stops the process.
+    """
+
+    def __init__(self, host: str, grpc_port: int, web_port: int) -> None:
+        self.host = host
+        self.grpc_port = grpc_port
+        self.web_port = web_port
+        self._process: subprocess.Popen[bytes] | None = None
+
+    @property
+    def url(self) -> str:
+        """The gRPC URL the SDK and the web viewer connect to."""
+        return f"rerun+http://{_url_host(self.host)}:{self.grpc_port}/proxy"
+
+    @property
+    def viewer_url(self) -> str:
+        return f"http://{_url_host(self.host)}:{self.web_port}/?url={self.url}"
+
+    def __enter__(self) -> RerunServer:
+        _import_rerun()
+        command = [
+            sys.executable, "-m", "rerun_cli", "--serve-web", "--bind", self.host,
+            "--port", str(self.grpc_port), "--web-viewer-port", str(self.web_port),
+        ]
+        env = dict(os.environ, RERUN_ANALYTICS="0")
+        self._process = subprocess.Popen(
+            command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            env=env, start_new_session=True,  # Ctrl-C goes to us; we stop the server
+        )
+        deadline = time.monotonic() + SERVER_START_TIMEOUT_S
+        while not all(_listening(self.host, port) for port in (self.grpc_port, self.web_port)):
+            if self._process.poll() is not None:
+                reason = (self._process.stderr.read() if self._process.stderr else b"").decode(errors="replace")
+                last = reason.strip().splitlines()[-1] if reason.strip() else f"exit code {self._process.returncode}"
+                raise LogError(
+                    f"the rerun server on {self.host} ports {self.grpc_port}/{self.web_port} did not start: {last}"
+                )
+            if time.monotonic() > deadline:
+                self.__exit__(None, None, None)
+                raise LogError(f"the rerun server did not listen on {self.host} within {SERVER_START_TIMEOUT_S:.0f} s")
+            time.sleep(0.1)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        process, self._process = self._process, None
+        if process is None or process.poll() is not None:
+            return
+        # the rerun_cli module runs the server binary as its child: stop the whole session
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGTERM)
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+
+
+def is_loopback(host: str) -> bool:
+    return host in LOOPBACK_HOSTS or host.startswith("127.")
+
+
+def _url_host(host: str) -> str:
+    if host in ("0.0.0.0", "::"):
+        return "127.0.0.1"  # this machine reaches a server on every interface on loopback
+    return f"[{host}]" if ":" in host else host
+
+
+def _listening(host: str, port: int) -> bool:
+    try:
+        with socket.create_connection((_url_host(host).strip("[]"), port), timeout=0.5):
+            return True
+    except OSError:
+        return False
 
 
 def _log_tick(rr, recording, tick: Tick, topics: frozenset[str], half_template: float) -> None:  # noqa: ANN001
