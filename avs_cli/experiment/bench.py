@@ -1,9 +1,9 @@
 """The speed benchmark of ``avs bench``: ms per control tick by stage, medians and means.
 
-Stages of the live loop: render (pybullet tiny renderer + grey conversion), physics (motor
-command + substeps + target motion), servo (the whole ``servo_step``: tracker → features →
-estimator → controller), truth (finite-difference true Jacobians, log only), logging (MCAP
-serialisation + zstd). The servo step is timed in its two halves (``track_image``, then
+Stages of the live loop: render (``camera.renderer``: pybullet's tiny renderer + grey
+conversion, or the warp of the target's texture), physics (motor command + substeps + target
+motion), servo (the whole ``servo_step``: tracker → features → estimator → controller), truth
+(the true Jacobians in closed form, log only), logging (MCAP serialisation + zstd). The servo step is timed in its two halves (``track_image``, then
 ``servo_update``: the composition ``servo_step`` is made of), so tracker and
 features+estimator+controller are measured in the live loop itself.
 """
@@ -39,6 +39,7 @@ def benchmark(scenario: Scenario) -> dict:
     return {
         "scenario": scenario.name,
         "image": f"{scenario.camera.width_px}x{scenario.camera.height_px}",
+        "renderer": scenario.camera.renderer,
         "ticks": ticks,
         "median_ms": med,
         "mean_ms": mean,

@@ -350,6 +350,8 @@ class World:
 
         self._build_target()
         self._warp: WarpCamera | None = None  # built on first use
+        self._w_T_f_tick = -1  # the tick w_T_f() was last computed at (none yet)
+        self._w_T_f = np.eye(4)
         self._tick = 0
         self._w_T_t = self._w_T_t0.copy()
         self._place_target()
@@ -518,7 +520,11 @@ class World:
 
     def w_T_f(self) -> Transform:
         """Pose (4, 4) of the tool flange in the world, at the current joint angles."""
-        return self.kinematics.w_T_tip(self._positions_rad())
+        # the joints move only in advance(): one forward kinematics per tick serves every caller
+        if self._w_T_f_tick != self._tick:
+            self._w_T_f = self.kinematics.w_T_tip(self._positions_rad())
+            self._w_T_f_tick = self._tick
+        return self._w_T_f.copy()
 
     def w_T_c(self) -> Transform:
         """Pose (4, 4) of the camera in the world (x right, y down, z optical axis)."""
