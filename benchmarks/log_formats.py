@@ -4,7 +4,8 @@ Run: python benchmarks/log_formats.py [TICKS] [LONG_TICKS]. For each format (MCA
 with MCAP and with sqlite3 storage, ROS 1 bag) it writes TICKS (default 300) synthetic ticks
 with render-like images (smooth gradient, four dark discs, grey-level noise std 2) and prints:
 per-tick write cost [ms] (median and mean of ``sink.write``, serialisation and compression
-included, one core), bytes per tick, read-back ticks per second (``read_ticks``, every image
+included, one core; every topic an ``avs run`` log has: CameraInfo, the arm's eight link
+transforms on /tf, the image overlays, the once-per-log /tf_static and /robot_description), bytes per tick, read-back ticks per second (``read_ticks``, every image
 touched), and memory flatness: the resident set size [MiB] after 10 % and after 100 % of a
 LONG_TICKS-tick run (default 3000, ~100 s at 30 Hz), each format in a fresh process.
 Targets: <= 2 ms per tick written; >= 1,000 ticks/s read back for MCAP; flat memory.
@@ -24,7 +25,8 @@ import numpy as np
 
 from avs_cli.core.records import ServoStep
 from avs_cli.logio.reader import read_ticks
-from avs_cli.logio.records import JointState, Tick, TruthStep
+from avs_cli.logio.convert import camera_static_transforms
+from avs_cli.logio.records import CameraModel, FrameTransform, JointState, Scene, Tick, TruthStep
 from avs_cli.logio.sinks import open_sink
 
 SHAPE = (512, 512)
@@ -40,6 +42,20 @@ VARIANTS = (
 ARM = ("S1", "S2", "S3", "E1", "E2", "W1", "W2")
 CONTROLLED = ("S1", "S2", "E1", "E2", "W1", "W2")
 METADATA = {"scenario_yaml": "name: benchmark\n", "avs_version": "benchmark"}
+LINKS = ("base_link", "S1_link", "S2_link", "S3_link", "E1_link", "E2_link", "W1_link", "W2_link", "flange")
+SCENE = Scene(
+    camera=CameraModel(
+        K=np.array([[703.0, 0.0, 255.5], [0.0, 703.0, 255.5], [0.0, 0.0, 1.0]]),
+        width_px=SHAPE[1],
+        height_px=SHAPE[0],
+    ),
+    static_transforms=(
+        FrameTransform("world", "base_link", np.eye(4)),
+        *camera_static_transforms("flange", np.eye(4)),
+    ),
+    robot_description="<robot name='pa10'/>" * 200,  # about the URDF's size
+    template_px=21,
+)
 
 
 def render_like(rng: np.random.Generator) -> np.ndarray:
@@ -67,6 +83,9 @@ def make_ticks(rng: np.random.Generator, images: list[np.ndarray], count: int):
             joints=JointState(ARM, rng.normal(size=7), rng.normal(size=7)),
             w_T_c=np.eye(4), w_T_t=np.eye(4), servo=servo, truth=truth,
             controlled_joints=CONTROLLED, joint_unit="deg", angle_unit="deg",
+            transforms=tuple(
+                FrameTransform(parent, child, np.eye(4)) for parent, child in zip(LINKS, LINKS[1:])
+            ),
         )
 
 
@@ -87,7 +106,7 @@ def measure(fmt: str, storage: str, name: str, count: int, folder: Path) -> dict
     if path.exists():
         shutil.rmtree(path) if path.is_dir() else path.unlink()
     durations = []
-    with open_sink(fmt, path, METADATA, storage) as sink:
+    with open_sink(fmt, path, METADATA, storage, SCENE) as sink:
         for tick in ticks:
             t0 = time.perf_counter()
             sink.write(tick)
@@ -108,7 +127,7 @@ def memory(fmt: str, storage: str, name: str, count: int, folder: Path) -> dict:
     rng = np.random.default_rng(1)
     images = [render_like(rng) for _ in range(16)]
     samples = {}
-    with open_sink(fmt, folder / name, METADATA, storage) as sink:
+    with open_sink(fmt, folder / name, METADATA, storage, SCENE) as sink:
         for k, tick in enumerate(make_ticks(rng, images, count)):
             sink.write(tick)
             if k + 1 in (count // 10, count):

@@ -26,6 +26,7 @@ from avs_cli.experiment.metrics import summarize
 from avs_cli.experiment.plots import affine_figure, points_figure
 from avs_cli.experiment.scenario import Scenario, resolved_yaml
 from avs_cli.experiment.trace import Trace, TraceBuilder
+from avs_cli.experiment.scene import link_transforms, log_scene
 from avs_cli.experiment.truth import truth_step
 from avs_cli.logio.sinks import log_path as format_log_path
 from avs_cli.logio.sinks import open_sink
@@ -155,7 +156,7 @@ def _run_in(
     metadata = {"scenario_yaml": yaml_text, "avs_version": __version__, "scenario_name": scenario.name}
 
     with World(build.sim_config(scenario)) as world, open_sink(
-        scenario.log.format, log_path, metadata, scenario.log.storage
+        scenario.log.format, log_path, metadata, scenario.log.storage, log_scene(world, scenario)
     ) as sink:
         controlled = world.controlled_joints
         image = _observe(world, rng, scenario.camera.noise_std)
@@ -186,6 +187,7 @@ def _run_in(
                     controlled_joints=controlled,
                     joint_unit=scenario.units.joint,
                     angle_unit=scenario.units.angle,
+                    transforms=link_transforms(world),
                 )
                 t2 = clock()
                 sink.write(tick)

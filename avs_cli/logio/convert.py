@@ -1,18 +1,34 @@
 """A Tick as ROS 2 messages (CDR) and back: the one mapping every ROS-based log format shares.
 
-Topics, per tick, all stamped with ``tick.stamp_ns`` (simulated time):
+Topics, per tick, all stamped with ``tick.stamp_ns`` (simulated time), in this order:
 
-========================  ===========================  =====================================
-topic                     type                         content
-========================  ===========================  =====================================
-``/camera/image``         sensor_msgs/msg/Image        the grey image the servo saw (mono8)
-``/joint_states``         sensor_msgs/msg/JointState   all arm joints [rad, rad/s]
-``/tf``                   tf2_msgs/msg/TFMessage       world→camera, world→target
-``/avs/step``             avs_msgs/msg/ServoStep       the servo step record
-``/truth/step``           avs_msgs/msg/TruthStep       ground truth, exact poses included
-========================  ===========================  =====================================
+==================================  ===================================  ================================
+topic                               type                                 content
+==================================  ===================================  ================================
+``/camera/image``                   sensor_msgs/msg/Image                the grey image the servo saw
+``/camera/camera_info``             sensor_msgs/msg/CameraInfo           the true K and size (viewers)
+``/joint_states``                   sensor_msgs/msg/JointState           all arm joints [rad, rad/s]
+``/tf``                             tf2_msgs/msg/TFMessage               the arm's links, world→target
+``/camera/image/markers/tracked``   visualization_msgs/msg/ImageMarker   tracked points (POINTS)
+``/camera/image/markers/desired``   visualization_msgs/msg/ImageMarker   desired points (POINTS)
+``/camera/image/markers/templates`` visualization_msgs/msg/ImageMarker   template boxes (LINE_LIST)
+``/camera/image/annotations``       foxglove_msgs/msg/ImageAnnotations   all three, for Foxglove
+``/avs/step``                       avs_msgs/msg/ServoStep               the servo step record
+``/truth/step``                     avs_msgs/msg/TruthStep               ground truth, exact poses
+==================================  ===================================  ================================
 
-plus one ``/avs/scenario`` (std_msgs/msg/String, the resolved scenario YAML) per log.
+and once per log, at the first tick's stamp (latched / transient local in the bags):
+``/avs/scenario`` (std_msgs/msg/String, the resolved scenario YAML), ``/tf_static``
+(tf2_msgs/msg/TFMessage: world→base_link, flange→camera_link→camera_optical_frame) and
+``/robot_description`` (std_msgs/msg/String, the URDF). CameraInfo, /tf_static and
+/robot_description come from the :class:`~avs_cli.logio.records.Scene` the sink is given.
+
+Frames after REP 103/105: ``world``; ``base_link`` and the URDF's links to ``flange``;
+``camera_link`` (x forward, y left, z up) and ``camera_optical_frame`` (x right, y down, z
+forward: the image's frame); ``target``. A tick without link transforms (a log written
+without the arm) puts world→camera_optical_frame on /tf directly. Overlay coordinates follow
+Foxglove's convention, the top-left corner of the top-left pixel at (0, 0): an image point
+(column, row) of ours (pixel centres at integers) is drawn at (column + 0.5, row + 0.5).
 
 CDR comes from the rosbags type store (generated, numpy-backed code): it serialises a 512×512
 mono8 image in ~10 µs, so no hand-written CDR is needed; a test checks its bytes against
@@ -33,34 +49,86 @@ from rosbags.typesys.store import Typestore
 
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
-from avs_cli.logio import msgs
-from avs_cli.logio.records import JointState, Tick, TruthStep
-from avs_cli.logio.transforms import quaternion_from_rotation
+from avs_cli.logio import cdr, msgs
+from avs_cli.logio.records import CameraModel, FrameTransform, JointState, Scene, Tick, TruthStep
+from avs_cli.geometry import quaternion_from_rotation
 
 TOPIC_SCENARIO: Final = "/avs/scenario"
+TOPIC_TF_STATIC: Final = "/tf_static"
+TOPIC_ROBOT_DESCRIPTION: Final = "/robot_description"
 TOPIC_IMAGE: Final = "/camera/image"
+TOPIC_CAMERA_INFO: Final = "/camera/camera_info"
 TOPIC_JOINT_STATES: Final = "/joint_states"
 TOPIC_TF: Final = "/tf"
+TOPIC_MARKERS_TRACKED: Final = "/camera/image/markers/tracked"
+TOPIC_MARKERS_DESIRED: Final = "/camera/image/markers/desired"
+TOPIC_MARKERS_TEMPLATES: Final = "/camera/image/markers/templates"
+TOPIC_ANNOTATIONS: Final = "/camera/image/annotations"
 TOPIC_SERVO_STEP: Final = "/avs/step"
 TOPIC_TRUTH_STEP: Final = "/truth/step"
 
-#: Message type per topic, in the order a tick's messages are written.
+#: Message type per topic, in the order a tick's messages are written (/truth/step last of
+#: the tick topics: a reader has the whole tick when it arrives).
 TICK_TOPICS: Final[dict[str, str]] = {
     TOPIC_IMAGE: msgs.IMAGE_TYPE,
+    TOPIC_CAMERA_INFO: msgs.CAMERA_INFO_TYPE,
     TOPIC_JOINT_STATES: msgs.JOINT_STATE_TYPE,
     TOPIC_TF: msgs.TF_MESSAGE_TYPE,
+    TOPIC_MARKERS_TRACKED: msgs.IMAGE_MARKER_TYPE,
+    TOPIC_MARKERS_DESIRED: msgs.IMAGE_MARKER_TYPE,
+    TOPIC_MARKERS_TEMPLATES: msgs.IMAGE_MARKER_TYPE,
+    TOPIC_ANNOTATIONS: msgs.FOXGLOVE_IMAGE_ANNOTATIONS_TYPE,
     TOPIC_SERVO_STEP: msgs.SERVO_STEP_TYPE,
     TOPIC_TRUTH_STEP: msgs.TRUTH_STEP_TYPE,
 }
+#: Topics written once per log, at the first tick's stamp (latched / transient local).
+ONCE_TOPICS: Final[dict[str, str]] = {
+    TOPIC_SCENARIO: msgs.STRING_TYPE,
+    TOPIC_TF_STATIC: msgs.TF_MESSAGE_TYPE,
+    TOPIC_ROBOT_DESCRIPTION: msgs.STRING_TYPE,
+}
 #: Every topic of an avs log and its message type.
-TOPICS: Final[dict[str, str]] = {TOPIC_SCENARIO: msgs.STRING_TYPE, **TICK_TOPICS}
-#: The topics a Tick is rebuilt from (/tf is for viewers: TruthStep carries the exact poses).
-REQUIRED_TICK_TOPICS: Final = frozenset(TICK_TOPICS) - {TOPIC_TF}
+TOPICS: Final[dict[str, str]] = {**ONCE_TOPICS, **TICK_TOPICS}
+#: The topics a Tick is rebuilt from (the rest is for viewers: TruthStep carries the exact
+#: poses, ServoStep the points the overlays draw).
+REQUIRED_TICK_TOPICS: Final = frozenset(
+    {TOPIC_IMAGE, TOPIC_JOINT_STATES, TOPIC_SERVO_STEP, TOPIC_TRUTH_STEP}
+)
+#: Once-per-log topics only a sink given a Scene writes (connected only then). CameraInfo is
+#: connected in every log, with or without a Scene, so that its channel comes in the same
+#: place among the tick topics whoever writes it (a copy of a recorded log included).
+SCENE_TOPICS: Final = frozenset({TOPIC_TF_STATIC, TOPIC_ROBOT_DESCRIPTION})
 
 WORLD_FRAME: Final = "world"
-CAMERA_FRAME: Final = "camera"
+BASE_FRAME: Final = "base_link"
+CAMERA_LINK_FRAME: Final = "camera_link"
+CAMERA_FRAME: Final = "camera_optical_frame"
 TARGET_FRAME: Final = "target"
 IMAGE_ENCODING: Final = "mono8"
+#: camera_link_R_camera_optical_frame: optical z = link x, optical x = -link y, optical
+#: y = -link z (REP 103's rpy (-pi/2, 0, -pi/2)).
+LINK_R_OPTICAL: Final = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+#: Overlay styling: RGBA in [0, 1], sizes [px].
+COLOR_TRACKED: Final = (0.1, 0.9, 0.1, 1.0)
+COLOR_LOST: Final = (1.0, 0.5, 0.0, 1.0)
+COLOR_DESIRED: Final = (0.9, 0.1, 0.1, 1.0)
+COLOR_TEMPLATE: Final = (1.0, 0.85, 0.0, 1.0)
+POINT_SIZE_PX: Final = 5.0
+DESIRED_DIAMETER_PX: Final = 9.0
+LINE_THICKNESS_PX: Final = 1.0
+#: Our (column, row), pixel centres at integers → overlay coordinates (corner origin).
+PIXEL_CORNER_OFFSET: Final = 0.5
+#: ImageMarker.type and PointsAnnotation.type constants (see the message definitions).
+IMAGE_MARKER_POINTS: Final = 4
+IMAGE_MARKER_LINE_LIST: Final = 2
+ANNOTATION_POINTS: Final = 1
+ANNOTATION_LINE_LIST: Final = 4
+#: ImageMarker namespace (ns) per overlay topic.
+MARKER_NAMESPACES: Final = {
+    TOPIC_MARKERS_TRACKED: "tracked",
+    TOPIC_MARKERS_DESIRED: "desired",
+    TOPIC_MARKERS_TEMPLATES: "templates",
+}
 
 _NS_PER_S: Final = 1_000_000_000
 _INT32_MAX: Final = 2**31 - 1
@@ -69,11 +137,17 @@ _AFFINE_SIZE: Final = 4
 
 @cache
 def typestore() -> Typestore:
-    """The ROS 2 Humble type store with avs_msgs registered (built once; never mutated after)."""
+    """The ROS 2 Humble type store with foxglove_msgs and avs_msgs registered (built once;
+    never mutated after)."""
     store = get_typestore(Stores.ROS2_HUMBLE)
-    for typename, text in msgs.OWN_MSGS.items():
+    for typename, text in {**msgs.FOXGLOVE_MSGS, **msgs.OWN_MSGS}.items():
         store.register(get_types_from_msg(text, typename))
     return store
+
+
+def _ros1_text(text: str) -> str:
+    """A ROS 2 definition in ROS 1's spelling (the primitive ``time`` for stamps)."""
+    return text.replace("builtin_interfaces/Time", "time")
 
 
 @cache
@@ -86,6 +160,9 @@ def ros1_typestore() -> Typestore:
     store = get_typestore(Stores.ROS1_NOETIC)
     # Noetic's store lacks tf2_msgs; its one message is this (ROS 1 and ROS 2 agree).
     store.register(get_types_from_msg(msgs.TF_MESSAGE_MSG, msgs.TF_MESSAGE_TYPE))
+    # foxglove_msgs' ROS 1 definitions are the ROS 2 ones with ``time`` stamps.
+    for typename, text in msgs.FOXGLOVE_MSGS.items():
+        store.register(get_types_from_msg(_ros1_text(text), typename))
     for typename, text in msgs.OWN_MSGS.items():
         store.register(get_types_from_msg(text, typename))
     return store
@@ -139,13 +216,84 @@ def serialize_scenario(scenario_yaml: str, stamp_ns: int) -> Serialized:
     )
 
 
-def serialize_tick(tick: Tick) -> list[Serialized]:
+def serialize_tick(tick: Tick, scene: Scene | None = None) -> list[Serialized]:
     """The messages of one tick as CDR, in ``TICK_TOPICS`` order, all stamped ``tick.stamp_ns``."""
     store = typestore()
     return [
-        Serialized(topic, msgtype, store.serialize_cdr(message, msgtype), tick.stamp_ns)
-        for topic, msgtype, message in tick_messages(tick, store)
+        Serialized(
+            topic,
+            msgtype,
+            message if isinstance(message, bytes) else store.serialize_cdr(message, msgtype),
+            tick.stamp_ns,
+        )
+        for topic, msgtype, message in tick_messages(tick, store, scene=scene, viewer_cdr=True)
     ]
+
+
+def tf_transforms(tick: Tick) -> list[tuple[str, str, np.ndarray]]:
+    """(parent, child, parent_T_child) of a tick's /tf: its link transforms (or, without
+    them, world→camera_optical_frame), then world→target."""
+    if tick.transforms:
+        entries = [(ft.parent, ft.child, _pose(ft.child, ft.parent_T_child)) for ft in tick.transforms]
+    else:
+        entries = [(WORLD_FRAME, CAMERA_FRAME, _pose("w_T_c", tick.w_T_c))]
+    entries.append((WORLD_FRAME, TARGET_FRAME, _pose("w_T_t", tick.w_T_t)))
+    return entries
+
+
+@cache
+def _camera_info_cdr(camera: CameraModel, height: int, width: int) -> bytes:
+    """The CameraInfo of ``camera`` as CDR at stamp 0 (restamped per tick: it never changes)."""
+    store = typestore()
+    message = camera_info_message(store, _header(store, 0, CAMERA_FRAME, None), camera, (height, width))
+    return store.serialize_cdr(message, msgs.CAMERA_INFO_TYPE)
+
+
+def scene_messages(
+    scene: Scene, store: Typestore, stamp_ns: int, seq: int | None = None
+) -> list[tuple[str, str, object]]:
+    """(topic, type, message) of the once-per-log scene topics: /tf_static (if the scene has
+    fixed transforms) and /robot_description (if it has a URDF)."""
+    types = store.types
+    out: list[tuple[str, str, object]] = []
+    if scene.static_transforms:
+        transforms = [
+            _transform(
+                types, _header(store, stamp_ns, ft.parent, seq), ft.child,
+                _pose(ft.child, ft.parent_T_child),
+            )
+            for ft in scene.static_transforms
+        ]
+        out.append(
+            (TOPIC_TF_STATIC, msgs.TF_MESSAGE_TYPE, types[msgs.TF_MESSAGE_TYPE](transforms=transforms))
+        )
+    if scene.robot_description:
+        description = types[msgs.STRING_TYPE](data=scene.robot_description)
+        out.append((TOPIC_ROBOT_DESCRIPTION, msgs.STRING_TYPE, description))
+    return out
+
+
+def serialize_scene(scene: Scene, stamp_ns: int) -> list[Serialized]:
+    """:func:`scene_messages` as CDR."""
+    store = typestore()
+    return [
+        Serialized(topic, msgtype, store.serialize_cdr(message, msgtype), stamp_ns)
+        for topic, msgtype, message in scene_messages(scene, store, stamp_ns)
+    ]
+
+
+def camera_static_transforms(
+    flange_frame: str, flange_T_optical: np.ndarray
+) -> tuple[FrameTransform, FrameTransform]:
+    """flange→camera_link and camera_link→camera_optical_frame of a camera whose optical
+    frame sits at ``flange_T_optical`` (4, 4) in ``flange_frame``."""
+    link_T_optical = np.eye(4)
+    link_T_optical[:3, :3] = LINK_R_OPTICAL
+    flange_T_link = np.asarray(flange_T_optical, dtype=np.float64) @ link_T_optical.T
+    return (
+        FrameTransform(flange_frame, CAMERA_LINK_FRAME, flange_T_link),
+        FrameTransform(CAMERA_LINK_FRAME, CAMERA_FRAME, link_T_optical),
+    )
 
 
 def serialize_step(topic: str, tick: Tick, step: ServoStep) -> Serialized:
@@ -158,12 +306,18 @@ def serialize_step(topic: str, tick: Tick, step: ServoStep) -> Serialized:
 
 
 def tick_messages(
-    tick: Tick, store: Typestore, seq: int | None = None
+    tick: Tick,
+    store: Typestore,
+    seq: int | None = None,
+    scene: Scene | None = None,
+    viewer_cdr: bool = False,
 ) -> list[tuple[str, str, object]]:
     """(topic, type, message object) of one tick, in ``TICK_TOPICS`` order.
 
     ``store`` is :func:`typestore` (ROS 2) or :func:`ros1_typestore`; for ROS 1 pass ``seq``,
-    the headers' sequence number (ROS 2 headers have none).
+    the headers' sequence number (ROS 2 headers have none). Without a ``scene`` (or a camera
+    in it) there is no CameraInfo. With ``viewer_cdr`` (ROS 2 only) the viewer messages
+    (CameraInfo, /tf, the overlays) come as CDR ``bytes`` from :mod:`.cdr` instead of objects.
     """
     types = store.types
     stamp = tick.stamp_ns
@@ -195,12 +349,17 @@ def tick_messages(
 
     w_T_c = _pose("w_T_c", tick.w_T_c)
     w_T_t = _pose("w_T_t", tick.w_T_t)
-    tf_msg = types[msgs.TF_MESSAGE_TYPE](
-        transforms=[
-            _transform(types, header(WORLD_FRAME), CAMERA_FRAME, w_T_c),
-            _transform(types, header(WORLD_FRAME), TARGET_FRAME, w_T_t),
-        ]
-    )
+    tf_entries = tf_transforms(tick)
+    if viewer_cdr:
+        sec, nanosec = divmod(int(stamp), _NS_PER_S)
+        tf_msg: object = cdr.tf_message(
+            sec, nanosec,
+            [(parent, child, T[:3, 3], quaternion_from_rotation(T[:3, :3])) for parent, child, T in tf_entries],
+        )
+    else:
+        tf_msg = types[msgs.TF_MESSAGE_TYPE](
+            transforms=[_transform(types, header(parent), child, T) for parent, child, T in tf_entries]
+        )
 
     step_msg = servo_step_message(tick, store, seq)
 
@@ -215,11 +374,204 @@ def tick_messages(
         w_t_t=_flat(w_T_t),
     )
 
-    messages = (image_msg, joint_msg, tf_msg, step_msg, truth_msg)
-    return [
-        (topic, msgtype, message)
-        for (topic, msgtype), message in zip(TICK_TOPICS.items(), messages, strict=True)
+    template_px = scene.template_px if scene is not None else 0
+    out: list[tuple[str, str, object]] = [(TOPIC_IMAGE, msgs.IMAGE_TYPE, image_msg)]
+    if scene is not None and scene.camera is not None:
+        if viewer_cdr:
+            template = _camera_info_cdr(scene.camera, height, width)
+            info: object = cdr.restamped(template, sec, nanosec)
+        else:
+            info = camera_info_message(store, header(CAMERA_FRAME), scene.camera, (height, width))
+        out.append((TOPIC_CAMERA_INFO, msgs.CAMERA_INFO_TYPE, info))
+    overlays = (
+        overlay_cdr(tick, sec, nanosec, template_px)
+        if viewer_cdr
+        else overlay_messages(tick, store, header(CAMERA_FRAME), template_px)
+    )
+    out += [
+        (TOPIC_JOINT_STATES, msgs.JOINT_STATE_TYPE, joint_msg),
+        (TOPIC_TF, msgs.TF_MESSAGE_TYPE, tf_msg),
+        *overlays,
+        (TOPIC_SERVO_STEP, msgs.SERVO_STEP_TYPE, step_msg),
+        (TOPIC_TRUTH_STEP, msgs.TRUTH_STEP_TYPE, truth_msg),
     ]
+    return out
+
+
+def camera_info_message(
+    store: Typestore, header: object, camera: CameraModel, shape: tuple[int, int]
+) -> object:
+    """sensor_msgs/CameraInfo of the true pinhole ``camera``: no distortion, R = I, P = [K | 0]."""
+    height, width = shape
+    if (camera.height_px, camera.width_px) != (height, width):
+        raise LogError(
+            f"camera model is {camera.width_px}x{camera.height_px} px, the image {width}x{height}"
+        )
+    K = np.asarray(camera.K, dtype=np.float64)
+    types = store.types
+    roi = types[msgs.REGION_OF_INTEREST_TYPE](
+        x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+    )
+    matrices = {
+        "d": np.zeros(5),
+        "k": K.reshape(-1),
+        "r": np.eye(3).reshape(-1),
+        "p": np.hstack([K, np.zeros((3, 1))]).reshape(-1),
+    }
+    if store is ros1_typestore():  # ROS 1 spells them D, K, R, P
+        matrices = {key.upper(): value for key, value in matrices.items()}
+    return types[msgs.CAMERA_INFO_TYPE](
+        header=header,
+        height=height,
+        width=width,
+        distortion_model="plumb_bob",
+        binning_x=0,
+        binning_y=0,
+        roi=roi,
+        **matrices,
+    )
+
+
+def template_box_corners(points: np.ndarray, template_px: int) -> np.ndarray:
+    """(P, 4, 2) corners of the ``template_px``-wide boxes centred on ``points`` (P, 2), in the
+    points' own pixel convention: the outer edges of the pixels a template covers."""
+    half = template_px / 2.0
+    offsets = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
+    return np.asarray(points, dtype=np.float64)[:, None, :] + offsets[None, :, :]
+
+
+def _overlay_geometry(
+    tick: Tick, template_px: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[float, ...]]]:
+    """Tracked points (P, 2), desired points (P, 2), template box edges as LINE_LIST point
+    pairs (8P, 2), all in overlay coordinates, and the tracked points' colours."""
+    servo = tick.servo
+    tracked = np.asarray(servo.points, dtype=np.float64).reshape(-1, 2) + PIXEL_CORNER_OFFSET
+    desired = np.asarray(servo.points_desired, dtype=np.float64).reshape(-1, 2) + PIXEL_CORNER_OFFSET
+    lost = np.asarray(servo.tracker_lost, dtype=bool).reshape(-1)
+    if lost.size != len(tracked):
+        lost = np.zeros(len(tracked), dtype=bool)
+    boxes = template_box_corners(tracked, template_px) if template_px > 0 else np.zeros((0, 4, 2))
+    segments = boxes[:, [0, 1, 1, 2, 2, 3, 3, 0], :].reshape(-1, 2)  # LINE_LIST: edge pairs
+    tracked_colors = [COLOR_LOST if is_lost else COLOR_TRACKED for is_lost in lost]
+    return tracked, desired, segments, tracked_colors
+
+
+def overlay_cdr(tick: Tick, sec: int, nanosec: int, template_px: int) -> list[tuple[str, str, object]]:
+    """:func:`overlay_messages` as CDR bytes (see :mod:`.cdr`), the same bytes the type store
+    writes for those messages."""
+    tracked, desired, segments, tracked_colors = _overlay_geometry(tick, template_px)
+    no_colors = np.zeros((0, 4))
+    marker = msgs.IMAGE_MARKER_TYPE
+    out: list[tuple[str, str, object]] = [
+        (TOPIC_MARKERS_TRACKED, marker, cdr.image_marker(
+            sec, nanosec, CAMERA_FRAME, MARKER_NAMESPACES[TOPIC_MARKERS_TRACKED], IMAGE_MARKER_POINTS,
+            POINT_SIZE_PX, COLOR_TRACKED, tracked, np.array(tracked_colors).reshape(-1, 4))),
+        (TOPIC_MARKERS_DESIRED, marker, cdr.image_marker(
+            sec, nanosec, CAMERA_FRAME, MARKER_NAMESPACES[TOPIC_MARKERS_DESIRED], IMAGE_MARKER_POINTS,
+            DESIRED_DIAMETER_PX, COLOR_DESIRED, desired, no_colors)),
+        (TOPIC_MARKERS_TEMPLATES, marker, cdr.image_marker(
+            sec, nanosec, CAMERA_FRAME, MARKER_NAMESPACES[TOPIC_MARKERS_TEMPLATES], IMAGE_MARKER_LINE_LIST,
+            LINE_THICKNESS_PX, COLOR_TEMPLATE, segments, no_colors)),
+    ]
+    clear = (0.0, 0.0, 0.0, 0.0)
+    annotations = cdr.image_annotations(
+        sec,
+        nanosec,
+        circles=[(xy, DESIRED_DIAMETER_PX, LINE_THICKNESS_PX, clear, COLOR_DESIRED) for xy in desired],
+        points=[
+            (ANNOTATION_POINTS, tracked, COLOR_TRACKED, np.array(tracked_colors).reshape(-1, 4), COLOR_TRACKED, POINT_SIZE_PX),
+            (ANNOTATION_LINE_LIST, segments, COLOR_TEMPLATE, no_colors, clear, LINE_THICKNESS_PX),
+        ],
+    )
+    out.append((TOPIC_ANNOTATIONS, msgs.FOXGLOVE_IMAGE_ANNOTATIONS_TYPE, annotations))
+    return out
+
+
+def overlay_messages(
+    tick: Tick, store: Typestore, header: object, template_px: int
+) -> list[tuple[str, str, object]]:
+    """The three ImageMarker overlays (tracked points, desired points, template boxes) and
+    the one foxglove ImageAnnotations holding all three, in overlay coordinates (corner
+    origin, see the module docstring). Lost templates' points are drawn in ``COLOR_LOST``."""
+    types = store.types
+    tracked, desired, segments, tracked_colors = _overlay_geometry(tick, template_px)
+
+    rgba = types[msgs.COLOR_RGBA_TYPE]
+    point = types[msgs.POINT_TYPE]
+    marker = types[msgs.IMAGE_MARKER_TYPE]
+    forever = types[msgs.DURATION_TYPE](sec=0, nanosec=0)
+    origin = point(x=0.0, y=0.0, z=0.0)
+    no_fill = rgba(0.0, 0.0, 0.0, 0.0)
+
+    def image_marker(topic: str, kind: int, pts: np.ndarray, colors: list, color: tuple, scale: float) -> object:
+        return marker(
+            header=header,
+            ns=MARKER_NAMESPACES[topic],
+            id=0,
+            type=kind,
+            action=marker.ADD,
+            position=origin,
+            scale=scale,
+            outline_color=rgba(*color),
+            filled=0,
+            fill_color=no_fill,
+            lifetime=forever,
+            points=[point(x=float(x), y=float(y), z=0.0) for x, y in pts],
+            outline_colors=[rgba(*c) for c in colors],
+        )
+
+    markers = [
+        (TOPIC_MARKERS_TRACKED, marker.POINTS, tracked, tracked_colors, COLOR_TRACKED, POINT_SIZE_PX),
+        (TOPIC_MARKERS_DESIRED, marker.POINTS, desired, [], COLOR_DESIRED, DESIRED_DIAMETER_PX),
+        (TOPIC_MARKERS_TEMPLATES, marker.LINE_LIST, segments, [], COLOR_TEMPLATE, LINE_THICKNESS_PX),
+    ]
+    out: list[tuple[str, str, object]] = [
+        (topic, msgs.IMAGE_MARKER_TYPE, image_marker(topic, *rest)) for topic, *rest in markers
+    ]
+
+    stamp = header.stamp  # type: ignore[attr-defined]
+    color = types[msgs.FOXGLOVE_COLOR_TYPE]
+    point2 = types[msgs.FOXGLOVE_POINT2_TYPE]
+    annotation = types[msgs.FOXGLOVE_POINTS_ANNOTATION_TYPE]
+    circle = types[msgs.FOXGLOVE_CIRCLE_ANNOTATION_TYPE]
+    clear = color(r=0.0, g=0.0, b=0.0, a=0.0)
+    annotations = types[msgs.FOXGLOVE_IMAGE_ANNOTATIONS_TYPE](
+        circles=[
+            circle(
+                timestamp=stamp,
+                position=point2(x=float(x), y=float(y)),
+                diameter=DESIRED_DIAMETER_PX,
+                thickness=LINE_THICKNESS_PX,
+                fill_color=clear,
+                outline_color=color(*COLOR_DESIRED),
+            )
+            for x, y in desired
+        ],
+        points=[
+            annotation(
+                timestamp=stamp,
+                type=annotation.POINTS,
+                points=[point2(x=float(x), y=float(y)) for x, y in tracked],
+                outline_color=color(*COLOR_TRACKED),
+                outline_colors=[color(*c) for c in tracked_colors],
+                fill_color=color(*COLOR_TRACKED),
+                thickness=POINT_SIZE_PX,
+            ),
+            annotation(
+                timestamp=stamp,
+                type=annotation.LINE_LIST,
+                points=[point2(x=float(x), y=float(y)) for x, y in segments],
+                outline_color=color(*COLOR_TEMPLATE),
+                outline_colors=[],
+                fill_color=clear,
+                thickness=LINE_THICKNESS_PX,
+            ),
+        ],
+        texts=[],
+    )
+    out.append((TOPIC_ANNOTATIONS, msgs.FOXGLOVE_IMAGE_ANNOTATIONS_TYPE, annotations))
+    return out
 
 
 def servo_step_message(tick: Tick, store: Typestore, seq: int | None = None) -> object:

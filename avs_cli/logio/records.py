@@ -6,7 +6,7 @@ wall clock. Poses are 4x4 homogeneous matrices, ``w_T_c`` the camera pose in the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,40 @@ class TruthStep:
 
 
 @dataclass(frozen=True, eq=False)
+class FrameTransform:
+    """``parent_T_child`` (4, 4): the pose of frame ``child`` in frame ``parent`` [m]."""
+
+    parent: str
+    child: str
+    parent_T_child: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class CameraModel:
+    """The true pinhole camera of the simulation (for viewers; the servo never sees it).
+
+    ``K`` (3, 3) [px], pixel (0, 0)'s centre at (0, 0); no distortion.
+    """
+
+    K: np.ndarray
+    width_px: int
+    height_px: int
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """What a log carries once, for viewers (Foxglove, rviz, rerun), from the experiment
+    layer's knowledge of the plant: the camera model (``/camera/camera_info`` beside every
+    image), fixed transforms (``/tf_static``), the URDF (``/robot_description``) and the
+    tracker's template size [px] (template boxes in the image overlays; 0: none drawn)."""
+
+    camera: CameraModel | None = None
+    static_transforms: tuple[FrameTransform, ...] = ()
+    robot_description: str = ""
+    template_px: int = 0
+
+
+@dataclass(frozen=True, eq=False)
 class Tick:
     """Everything logged at one control tick."""
 
@@ -55,3 +89,5 @@ class Tick:
     controlled_joints: tuple[str, ...]
     joint_unit: str
     angle_unit: str
+    #: the arm's link transforms at k (parent link → child link, base first), for /tf
+    transforms: tuple[FrameTransform, ...] = field(default=())

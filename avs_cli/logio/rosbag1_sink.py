@@ -8,7 +8,8 @@ size stored, no content checksum), and ROS 1's ``roslz4`` decoder refuses all th
 ``rosbag play`` fails on such a bag. :func:`roslz4_compress` writes the frame roslz4 reads.
 
 The scenario YAML goes out as the first ``/avs/scenario`` message (ROS 1 bags have no
-metadata record). The bag's index is written when the sink closes: a killed run leaves a bag
+metadata record); it, ``/tf_static`` and ``/robot_description`` are latched (``latching=1``
+in their connection headers), as ROS 1 publishers of them are. The bag's index is written when the sink closes: a killed run leaves a bag
 that needs ``rosbag reindex``.
 """
 
@@ -26,9 +27,11 @@ from avs_cli.logio import msgs
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.sink import SinkBase
 from avs_cli.logio.convert import (
+    ONCE_TOPICS,
     TOPIC_SCENARIO,
     Serialized,
     ros1_typestore,
+    scene_messages,
     servo_step_message,
     tick_messages,
 )
@@ -74,7 +77,16 @@ class Rosbag1Sink(SinkBase):
         store = ros1_typestore()
         return [
             Serialized(topic, msgtype, store.serialize_ros1(message, msgtype), tick.stamp_ns)
-            for topic, msgtype, message in tick_messages(tick, store, seq=self._seq)
+            for topic, msgtype, message in tick_messages(tick, store, seq=self._seq, scene=self._scene)
+        ]
+
+    def _scene_messages(self, stamp_ns: int) -> list[Serialized]:
+        if self._scene is None:
+            return []
+        store = ros1_typestore()
+        return [
+            Serialized(topic, msgtype, store.serialize_ros1(message, msgtype), stamp_ns)
+            for topic, msgtype, message in scene_messages(self._scene, store, stamp_ns, seq=0)
         ]
 
     def _step_message(self, topic: str, tick: Tick, step: ServoStep) -> Serialized:
@@ -95,5 +107,5 @@ class Rosbag1Sink(SinkBase):
             msgtype,
             typestore=ros1_typestore(),
             callerid=CALLER_ID,
-            latching=1 if msgtype == msgs.STRING_TYPE else None,
+            latching=1 if topic in ONCE_TOPICS else None,  # /tf_static, /robot_description too
         )

@@ -6,9 +6,9 @@ choices keep the bag playable by ``ros2 bag`` on Humble as well as Jazzy:
 
 - metadata version 8: version 9 writes ``offered_qos_profiles`` as a YAML list, which
   Humble's parser (expecting a string) rejects;
-- every topic carries an offered QoS profile (reliable, keep last; ``/avs/scenario`` also
-  transient local, so a late subscriber still gets the scenario), so ``ros2 bag play`` can
-  match it instead of guessing.
+- every topic carries an offered QoS profile (reliable, keep last; ``/avs/scenario``,
+  ``/tf_static`` and ``/robot_description`` also transient local, so a late subscriber still
+  gets them), so ``ros2 bag play`` can match it instead of guessing.
 
 The run's metadata (scenario YAML, version, ...) goes into ``custom_data``; the scenario also
 goes out as the first ``/avs/scenario`` message. MCAP storage is zstd-compressed (level 1)
@@ -40,10 +40,11 @@ from avs_cli.errors import LogError
 from avs_cli.logio import msgs
 from avs_cli.logio.sink import SinkBase
 from avs_cli.logio.convert import (
-    TOPIC_SCENARIO,
+    ONCE_TOPICS,
     typestore,
 )
-from avs_cli.logio.mcap_writer import DEFAULT_ZSTD_LEVEL
+from avs_cli.logio.mcap_sink import DEFAULT_ZSTD_LEVEL
+from avs_cli.logio.records import Scene
 
 Storage = Literal["mcap", "sqlite3"]
 
@@ -59,13 +60,14 @@ _DEFAULT_TIME: Final = QosTime(sec=0, nsec=0)  # 0/0: the middleware's default (
 
 
 def offered_qos(topic: str) -> Qos:
-    """The QoS profile a publisher of ``topic`` would offer (the scenario: latched)."""
+    """The QoS profile a publisher of ``topic`` would offer (the once-per-log topics
+    /avs/scenario, /tf_static, /robot_description: transient local, i.e. latched)."""
     return Qos(
         history=QosHistory.KEEP_LAST,
         depth=QOS_DEPTH,
         reliability=QosReliability.RELIABLE,
         durability=(
-            QosDurability.TRANSIENT_LOCAL if topic == TOPIC_SCENARIO else QosDurability.VOLATILE
+            QosDurability.TRANSIENT_LOCAL if topic in ONCE_TOPICS else QosDurability.VOLATILE
         ),
         deadline=_DEFAULT_TIME,
         lifespan=_DEFAULT_TIME,
@@ -85,11 +87,15 @@ class Rosbag2Sink(SinkBase):
     KIND = "rosbag2"
 
     def __init__(
-        self, path: str | Path, metadata: Mapping[str, str], storage: Storage = "mcap"
+        self,
+        path: str | Path,
+        metadata: Mapping[str, str],
+        storage: Storage = "mcap",
+        scene: Scene | None = None,
     ) -> None:
         if storage not in STORAGE_PLUGINS:
             raise LogError(f"unknown rosbag2 storage {storage!r}; expected mcap or sqlite3")
-        super().__init__(path, metadata)
+        super().__init__(path, metadata, scene=scene)
         self._storage: Storage = storage
 
     def _open_writer(self, metadata: dict[str, str]) -> Writer:
@@ -106,7 +112,7 @@ class Rosbag2Sink(SinkBase):
         if self._storage == "mcap":
             # rosbags' MCAP storage compresses each chunk at zstd's default level 3 through
             # this public attribute; level 1 keeps a tick under its write budget (see
-            # avs_cli.logio.mcap_writer).
+            # avs_cli.logio.mcap_sink).
             writer.storage.compressor = zstandard.ZstdCompressor(  # type: ignore[union-attr]
                 level=DEFAULT_ZSTD_LEVEL
             ).compress

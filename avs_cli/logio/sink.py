@@ -13,14 +13,18 @@ from avs_cli.errors import LogError, OutputError
 from avs_cli.logio import msgs
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY, checked_metadata
 from avs_cli.logio.convert import (
-    TOPIC_SCENARIO,
+    ONCE_TOPICS,
+    SCENE_TOPICS,
+    TOPIC_ROBOT_DESCRIPTION,
+    TOPIC_TF_STATIC,
     TOPICS,
     Serialized,
     serialize_scenario,
+    serialize_scene,
     serialize_step,
     serialize_tick,
 )
-from avs_cli.logio.records import Tick
+from avs_cli.logio.records import Scene, Tick
 from avs_cli.logio.safe_io import output_error, refuse_existing
 
 
@@ -62,16 +66,21 @@ class SinkBase:
     (a log is never overwritten: it goes into a fresh folder, see :mod:`.safe_io`), opens the format's writer (:meth:`_open_writer`: anything with
     ``write(connection, stamp_ns, data)`` and ``close()``) and adds our connections;
     ``__exit__`` always finishes the log and never masks the error that ended the ``with``
-    block. The scenario goes out once, before the first message, at that message's stamp.
+    block. The scenario goes out once, before the first message, at that message's stamp,
+    and with it the ``scene`` (if given: /tf_static, /robot_description; CameraInfo beside
+    every image and template boxes in the overlays).
     Subclasses provide :meth:`_open_writer` and :meth:`_new_connection`; messages are CDR unless a
     subclass overrides :meth:`_scenario_message`, :meth:`_tick_messages`, :meth:`_step_message`.
     """
 
     KIND: str = "log"
 
-    def __init__(self, path: str | Path, metadata: Mapping[str, str]) -> None:
+    def __init__(
+        self, path: str | Path, metadata: Mapping[str, str], scene: Scene | None = None
+    ) -> None:
         self._path = Path(path)
         self._metadata = dict(metadata)
+        self._scene = scene
         self._writer = None
         self._connections: dict = {}
         self._scenario_written = False
@@ -98,8 +107,22 @@ class SinkBase:
     def _scenario_message(self, stamp_ns: int) -> Serialized:
         return serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns)
 
+    def _scene_topics(self) -> frozenset[str]:
+        """The topics of SCENE_TOPICS this sink writes (those its Scene has data for)."""
+        scene = self._scene
+        if scene is None:
+            return frozenset()
+        present = {
+            TOPIC_TF_STATIC: bool(scene.static_transforms),
+            TOPIC_ROBOT_DESCRIPTION: bool(scene.robot_description),
+        }
+        return frozenset(topic for topic, there in present.items() if there)
+
+    def _scene_messages(self, stamp_ns: int) -> list[Serialized]:
+        return serialize_scene(self._scene, stamp_ns) if self._scene is not None else []
+
     def _tick_messages(self, tick: Tick) -> list[Serialized]:
-        return serialize_tick(tick)
+        return serialize_tick(tick, self._scene)
 
     def _step_message(self, topic: str, tick: Tick, step: ServoStep) -> Serialized:
         return serialize_step(topic, tick, step)
@@ -112,8 +135,10 @@ class SinkBase:
         refuse_existing(self._path, "log")
         try:
             writer = self._open_writer(metadata)
+            scene_topics = self._scene_topics()
             for topic, msgtype in TOPICS.items():
-                self._connect(writer, topic, msgtype)
+                if topic not in SCENE_TOPICS or topic in scene_topics:
+                    self._connect(writer, topic, msgtype)
         except OSError as error:
             raise output_error(self._path, error) from error
         except (LogError, OutputError):
@@ -146,10 +171,11 @@ class SinkBase:
 
     def write_recorded(self, messages: Iterable[Serialized]) -> None:
         """Append the messages of one tick read from another log of this format, bytes
-        unchanged; ``/avs/scenario`` is skipped (this log writes its own)."""
+        unchanged; the once-per-log topics (``/avs/scenario``, ``/tf_static``,
+        ``/robot_description``) are skipped: this log writes its own."""
         writer = self._open("write_recorded")
         for message in messages:
-            if message.topic == TOPIC_SCENARIO:
+            if message.topic in ONCE_TOPICS:
                 continue
             self._ensure_scenario(writer, message.stamp_ns)
             self._add(writer, message)
@@ -178,6 +204,8 @@ class SinkBase:
         if not self._scenario_written:
             self._scenario_written = True
             self._add(writer, self._scenario_message(stamp_ns))
+            for message in self._scene_messages(stamp_ns):
+                self._add(writer, message)
 
     def _add(self, writer, message: Serialized) -> None:
         try:

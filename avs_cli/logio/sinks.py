@@ -12,17 +12,18 @@ from typing import Final, Literal
 
 from avs_cli.errors import LogError
 from avs_cli.logio.mcap_sink import McapSink
+from avs_cli.logio.records import Scene
 from avs_cli.logio.rosbag1_sink import Rosbag1Sink
 from avs_cli.logio.rosbag2_sink import Rosbag2Sink, Storage
 from avs_cli.logio.sink import LogSink
 
 LogFormat = Literal["mcap", "rosbag2", "rosbag1"]
 
-#: Format → a factory (path, metadata, rosbag2 storage) → sink.
-SINKS: Final[dict[str, Callable[[Path, Mapping[str, str], Storage], LogSink]]] = {
-    "mcap": lambda path, metadata, storage: McapSink(path, metadata),
-    "rosbag2": lambda path, metadata, storage: Rosbag2Sink(path, metadata, storage),
-    "rosbag1": lambda path, metadata, storage: Rosbag1Sink(path, metadata),
+#: Format → a factory (path, metadata, rosbag2 storage, scene) → sink.
+SINKS: Final[dict[str, Callable[[Path, Mapping[str, str], Storage, Scene | None], LogSink]]] = {
+    "mcap": lambda path, metadata, storage, scene: McapSink(path, metadata, scene=scene),
+    "rosbag2": lambda path, metadata, storage, scene: Rosbag2Sink(path, metadata, storage, scene),
+    "rosbag1": lambda path, metadata, storage, scene: Rosbag1Sink(path, metadata, scene=scene),
 }
 #: Format → the log's name inside a run's output folder (rosbag2: a directory).
 LOG_NAMES: Final[dict[str, str]] = {
@@ -40,9 +41,14 @@ def log_path(fmt: LogFormat, out_dir: Path) -> Path:
 
 
 def open_sink(
-    fmt: LogFormat, path: Path, metadata: Mapping[str, str], storage: Storage = "mcap"
+    fmt: LogFormat,
+    path: Path,
+    metadata: Mapping[str, str],
+    storage: Storage = "mcap",
+    scene: Scene | None = None,
 ) -> LogSink:
-    """The (not yet entered) sink writing ``fmt`` to ``path``."""
+    """The (not yet entered) sink writing ``fmt`` to ``path``; ``scene``: what the log
+    carries for viewers (see :class:`~avs_cli.logio.records.Scene`)."""
     if fmt not in SINKS:
         raise LogError(f"unknown log format {fmt!r}; expected one of {', '.join(SINKS)}")
-    return SINKS[fmt](Path(path), metadata, storage)
+    return SINKS[fmt](Path(path), metadata, storage, scene)

@@ -30,6 +30,7 @@ import numpy.typing as npt
 from avs_cli.sim._pybullet import pb
 
 from avs_cli.errors import SimError
+from avs_cli.geometry import axis_rotation, quaternion_from_rotation, rpy_matrix
 from avs_cli.sim.config import PA10_JOINTS, SimConfig
 from avs_cli.sim.motion import Transform, target_offset, validate_motion
 from avs_cli.sim.warp_camera import WarpCamera
@@ -56,54 +57,16 @@ LIGHT_DIFFUSE = 0.0
 LIGHT_SPECULAR = 0.0
 
 
-def _rpy_matrix(roll: float, pitch: float, yaw: float) -> FloatArray:
-    """URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def _axis_rotation(axis: FloatArray, angle_rad: float) -> FloatArray:
-    """Rotation (3, 3) of ``angle_rad`` about the unit vector ``axis`` (Rodrigues)."""
-    x, y, z = axis
-    c, s = math.cos(angle_rad), math.sin(angle_rad)
-    v = 1.0 - c
-    return np.array(
-        [
-            [c + x * x * v, x * y * v - z * s, x * z * v + y * s],
-            [y * x * v + z * s, c + y * y * v, y * z * v - x * s],
-            [z * x * v - y * s, z * y * v + x * s, c + z * z * v],
-        ]
-    )
+# One rotation implementation for the whole project (avs_cli.geometry); these names are kept
+# for the module's own use.
+_rpy_matrix = rpy_matrix
+_axis_rotation = axis_rotation
 
 
 def _quaternion_xyzw(R: FloatArray) -> tuple[float, float, float, float]:
     """Unit quaternion (x, y, z, w), pybullet's order, of the rotation matrix ``R``."""
-    trace = R[0, 0] + R[1, 1] + R[2, 2]
-    if trace > 0.0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        w, x = 0.25 * s, (R[2, 1] - R[1, 2]) / s
-        y, z = (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        w, x = (R[2, 1] - R[1, 2]) / s, 0.25 * s
-        y, z = (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        w, x = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s
-        y, z = 0.25 * s, (R[1, 2] + R[2, 1]) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        w, x = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s
-        y, z = (R[1, 2] + R[2, 1]) / s, 0.25 * s
-    return (x, y, z, w)
+    x, y, z, w = quaternion_from_rotation(R)
+    return (float(x), float(y), float(z), float(w))
 
 
 def _translation(x: float, y: float, z: float) -> FloatArray:
@@ -120,6 +83,8 @@ class _ChainJoint:
     revolute: bool
     parent_T_joint: FloatArray  # (4, 4) fixed origin of the joint in its parent link
     axis: FloatArray  # (3,) unit axis in the joint frame
+    parent_link: str = ""
+    child_link: str = ""
 
 
 class ArmKinematics:
@@ -156,14 +121,31 @@ class ArmKinematics:
                 name = joint.attrib["name"]
                 raise SimError(f"arm URDF joint {name!r} has unsupported type {kind!r}")
             unit_axis = axis / np.linalg.norm(axis)
-            chain.append(
-                _ChainJoint(joint.attrib["name"], kind == "revolute", parent_T_joint, unit_axis)
-            )
             parent = joint.find("parent")
             assert parent is not None
+            chain.append(
+                _ChainJoint(
+                    joint.attrib["name"], kind == "revolute", parent_T_joint, unit_axis,
+                    parent_link=parent.attrib["link"], child_link=link,
+                )
+            )
             link = parent.attrib["link"]
         self._chain = tuple(reversed(chain))
         self.joint_names: tuple[str, ...] = tuple(j.name for j in self._chain if j.revolute)
+
+    def link_transforms(self, q_rad: FloatArray) -> list[tuple[str, str, Transform]]:
+        """(parent link, child link, parent_T_child (4, 4)) of every joint of the chain, base
+        first, for joint angles ``q_rad`` (n,) [rad] ordered as ``joint_names``: the transforms
+        a ``robot_state_publisher`` would put on /tf (fixed joints included)."""
+        transforms = []
+        i = 0
+        for joint in self._chain:
+            T = joint.parent_T_joint.copy()
+            if joint.revolute:
+                T[:3, :3] = T[:3, :3] @ _axis_rotation(joint.axis, float(q_rad[i]))
+                i += 1
+            transforms.append((joint.parent_link, joint.child_link, T))
+        return transforms
 
     def w_T_tip(self, q_rad: FloatArray) -> Transform:
         """Pose (4, 4) of the tip link in the base frame for joint angles ``q_rad`` (n,) [rad],
@@ -284,8 +266,10 @@ class World:
                 flags=pb.URDF_USE_INERTIA_FROM_FILE,
                 physicsClientId=cid,
             )
+            #: the arm's URDF text (what a log's /robot_description carries)
+            self.urdf_text = urdf_path.read_text()
             #: numpy forward kinematics of the same URDF, for truth at hypothetical joints
-            self.kinematics = ArmKinematics(urdf_path.read_text())
+            self.kinematics = ArmKinematics(self.urdf_text)
 
         index: dict[str, int] = {}
         flange_index = -1
@@ -445,7 +429,7 @@ class World:
 
     @property
     def controlled_joints(self) -> tuple[str, ...]:
-        """The six controlled joint names, base to tip (all but ``locked_joint``)."""
+        """The controlled joint names, base to tip (all but ``locked_joint``; all seven for "none")."""
         return tuple(n for n in PA10_JOINTS if n != self._config.arm.locked_joint)
 
     @property
@@ -529,6 +513,16 @@ class World:
     def w_T_c(self) -> Transform:
         """Pose (4, 4) of the camera in the world (x right, y down, z optical axis)."""
         return self.w_T_f() @ self._f_T_c
+
+    def f_T_c(self) -> Transform:
+        """Pose (4, 4) of the camera (optical convention) in the flange frame; fixed."""
+        self._cid()
+        return self._f_T_c.copy()
+
+    def link_transforms(self) -> list[tuple[str, str, Transform]]:
+        """(parent link, child link, parent_T_child) of every URDF joint, base to flange, at
+        the measured joint angles (see :meth:`ArmKinematics.link_transforms`)."""
+        return self.kinematics.link_transforms(self._positions_rad())
 
     def w_T_t(self) -> Transform:
         """Pose (4, 4) of the target in the world (origin at the plate centre)."""
@@ -628,3 +622,20 @@ class World:
         c_points = (self.marker_points_world() - p) @ R  # R^T (x - p), row-wise
         uvw = c_points @ self._K.T
         return uvw[:, :2] / uvw[:, 2:3]
+
+    # ------------------------------------------------------------------ faults
+
+    def marker_radius_px(self) -> FloatArray:
+        """(4,) projected radius [px] of each marker disc at the current poses (f·r / depth)."""
+        w_T_c = self.w_T_c()
+        depth = (self.marker_points_world() - w_T_c[:3, 3]) @ w_T_c[:3, 2]
+        return self._K[1, 1] * self._config.target.marker_radius_m / np.maximum(depth, 1e-9)
+
+    def bump_camera(self, c_T_bumped: npt.ArrayLike) -> None:
+        """Move the camera on its mount by ``c_T_bumped`` (4, 4), given in the camera frame, for
+        the rest of the run (a fault: avs_cli.sim.faults). Rendering and truth follow it."""
+        self._cid()
+        T = np.asarray(c_T_bumped, dtype=np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise SimError(f"bump_camera needs a finite 4x4 transform, got shape {T.shape}")
+        self._f_T_c = self._f_T_c @ T

@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from avs_cli.core.records import ServoStep
-from avs_cli.logio.records import JointState, Tick, TruthStep
+from avs_cli.logio.records import CameraModel, FrameTransform, JointState, Scene, Tick, TruthStep
 
 ARM_JOINTS = ("S1", "S2", "S3", "E1", "E2", "W1", "W2")
 CONTROLLED = ("S1", "S2", "E1", "E2", "W1", "W2")
@@ -109,14 +109,38 @@ VARIANTS = {
 }
 
 
-def write_every_variant(folder, ticks) -> dict:
-    """One log of ``ticks`` per variant in ``folder``; variant -> path."""
+def synthetic_scene(shape: tuple[int, int], template_px: int = 11) -> Scene:
+    """A Scene for images of ``shape`` (rows, cols): a pinhole K, the camera frames on a
+    flange 0.1 m above base_link, a one-link URDF."""
+    rows, cols = shape
+    K = np.array([[2.0 * cols, 0.0, (cols - 1) / 2], [0.0, 2.0 * cols, (rows - 1) / 2], [0.0, 0.0, 1.0]])
+    flange = np.eye(4)
+    flange[2, 3] = 0.1
+    from avs_cli.logio.convert import camera_static_transforms
+
+    return Scene(
+        camera=CameraModel(K=K, width_px=cols, height_px=rows),
+        static_transforms=(
+            FrameTransform("world", "base_link", np.eye(4)),
+            FrameTransform("base_link", "flange", flange),
+            *camera_static_transforms("flange", np.eye(4)),
+        ),
+        robot_description='<robot name="synthetic"><link name="base_link"/></robot>',
+        template_px=template_px,
+    )
+
+
+def write_every_variant(folder, ticks, scene: Scene | None = None) -> dict:
+    """One log of ``ticks`` per variant in ``folder``, with ``scene`` (default: a
+    :func:`synthetic_scene` for the ticks' image size); variant -> path."""
     from avs_cli.logio.sinks import open_sink
 
+    if scene is None and ticks:
+        scene = synthetic_scene(ticks[0].image.shape)
     paths = {}
     for variant, (fmt, storage, name) in VARIANTS.items():
         paths[variant] = folder / name
-        with open_sink(fmt, paths[variant], METADATA, storage) as sink:
+        with open_sink(fmt, paths[variant], METADATA, storage, scene) as sink:
             for tick in ticks:
                 sink.write(tick)
     return paths

@@ -18,7 +18,8 @@ from mcap_ros2.decoder import DecoderFactory
 from test_logio_roundtrip import assert_same_tick, assert_same_value
 
 from avs_cli.errors import LogError
-from avs_cli.logio.mcap_writer import ChunkedMcapWriter
+from avs_cli.logio.convert import ONCE_TOPICS, TICK_TOPICS
+from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.reader import read_recorded_ticks, read_steps, read_ticks, summarize
 from avs_cli.logio.sinks import open_sink
 
@@ -121,7 +122,7 @@ def test_our_mcap_files_pass_the_mcap_readers_crc_and_index_checks(originals, ti
         indexed = [(c.topic, m.log_time) for _, c, m in reader.iter_messages(log_time_order=False)]
     assert summary is not None and summary.statistics is not None
     stats = summary.statistics
-    assert stats.message_count == len(indexed) == 1 + 5 * TICKS
+    assert stats.message_count == len(indexed) == len(ONCE_TOPICS) + len(TICK_TOPICS) * TICKS
     assert stats.chunk_count == len(summary.chunk_indexes) >= 1
     assert (stats.message_start_time, stats.message_end_time) == (ticks[0].stamp_ns, ticks[-1].stamp_ns)
     assert [m.name for m in summary.metadata_indexes] == ["avs"]
@@ -149,17 +150,21 @@ def test_the_reader_reads_chunks_of_every_mcap_compression(originals, ticks, tmp
         assert_same_tick(written, back)
 
 
-def test_our_mcap_writer_takes_a_message_larger_than_its_chunk_buffer(tmp_path):
-    path = tmp_path / "big.mcap"
-    big = bytes(range(256)) * 40  # 10 KiB, over the 2 x 1 KiB chunk buffer
-    with open(path, "wb") as stream:
-        writer = ChunkedMcapWriter(stream, chunk_size=1024)
-        writer.start(profile="")
-        channel = writer.register_channel("/big", "", writer.register_schema("", "", b""))
-        for k, data in enumerate((b"small", big, b"after")):
-            writer.add_message(channel, log_time=k, publish_time=k, data=data)
-        writer.finish()
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        assert [m.data for _, _, m in reader.iter_messages()] == [b"small", big, b"after"]
-        assert reader.get_summary().statistics.chunk_count == 2
+def test_the_mcap_sink_exposes_the_libraries_chunk_size_and_compression(tmp_path, ticks):
+    for compression in ("zstd", "lz4", "none"):
+        path = tmp_path / f"{compression}.mcap"
+        with McapSink(path, METADATA, chunk_size_bytes=4096, compression=compression) as sink:
+            for tick in ticks:
+                sink.write(tick)
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            assert {c.compression for c in summary.chunk_indexes} == {"" if compression == "none" else compression}
+            assert summary.statistics.chunk_count >= TICKS  # a 40x56 image alone fills 4 KiB nearly
+        assert [t.servo.step for t in read_ticks(path)] == list(range(TICKS))
+
+
+def test_the_mcap_sink_refuses_an_unknown_compression(tmp_path):
+    with pytest.raises(LogError, match="unknown MCAP compression 'brotli'"):
+        McapSink(tmp_path / "x.mcap", METADATA, compression="brotli")
+

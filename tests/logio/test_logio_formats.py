@@ -25,7 +25,7 @@ from test_logio_roundtrip import assert_same_tick
 from avs_cli.errors import LogError, OutputError
 from avs_cli.experiment.scenario import LogModel
 from avs_cli.logio import msgs
-from avs_cli.logio.convert import TOPICS, deserialize, typestore
+from avs_cli.logio.convert import ONCE_TOPICS, TOPICS, deserialize, typestore
 from avs_cli.logio.reader import (
     is_truncated,
     log_format,
@@ -54,10 +54,11 @@ def logs(tmp_path_factory, ticks) -> dict[str, Path]:
 
 
 def plain(message: Any) -> Any:
-    """A decoded message as nested lists/dicts, without ROS 1's Header.seq."""
+    """A decoded message as nested lists/dicts, without ROS 1's Header.seq, field names in
+    lower case (ROS 1's CameraInfo spells D, K, R, P)."""
     if is_dataclass(message):
         return {
-            f.name: plain(getattr(message, f.name))
+            f.name.lower(): plain(getattr(message, f.name))
             for f in fields(message)
             if f.name not in {"seq", "__msgtype__"}
         }
@@ -102,7 +103,7 @@ def test_every_format_is_recognised_and_summarised_the_same(logs, ticks, variant
     assert summary.format == fmt and not summary.truncated and not is_truncated(logs[variant])
     assert (summary.start_ns, summary.end_ns) == (ticks[0].stamp_ns, ticks[-1].stamp_ns)
     assert {t.topic: (t.msgtype, t.message_count) for t in summary.topics} == {
-        topic: (msgtype, 1 if topic == "/avs/scenario" else TICKS)
+        topic: (msgtype, 1 if topic in ONCE_TOPICS else TICKS)
         for topic, msgtype in TOPICS.items()
     }
 
@@ -140,7 +141,7 @@ def test_the_ros2_bag_metadata_is_version_8_with_qos_as_a_string_for_humble(logs
         assert isinstance(qos_text, str)
         (profile,) = yaml.safe_load(qos_text)
         assert profile["reliability"] == 1  # reliable
-        expected_durability = 1 if entry["topic_metadata"]["name"] == "/avs/scenario" else 2
+        expected_durability = 1 if entry["topic_metadata"]["name"] in ONCE_TOPICS else 2  # transient local
         assert profile["durability"] == expected_durability
 
 

@@ -1,11 +1,12 @@
-"""The import graph is the architecture: logio sees only core.records and errors of ours."""
+"""The import graph is the architecture: logio sees only core.records, errors and the shared
+geometry of ours."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 
-ALLOWED = {"avs_cli", "avs_cli.core", "avs_cli.core.records", "avs_cli.errors"}
+ALLOWED = {"avs_cli", "avs_cli.core", "avs_cli.core.records", "avs_cli.errors", "avs_cli.geometry"}
 
 
 def test_logio_imports_nothing_of_ours_but_core_records_and_errors() -> None:

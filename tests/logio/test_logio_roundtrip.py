@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from logio_factories import METADATA, SCENARIO_YAML
 
+from avs_cli.logio.convert import ONCE_TOPICS, TICK_TOPICS, TOPICS
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.reader import is_truncated, read_scenario_yaml, read_ticks, summarize
 from avs_cli.logio.records import Tick
@@ -86,11 +87,6 @@ def test_summary_counts_one_message_per_tick_topic_per_tick(write_log, count) ->
     assert summary.start_ns == ticks[0].stamp_ns
     assert summary.end_ns == ticks[-1].stamp_ns
     assert {t.topic: t.message_count for t in summary.topics} == {
-        "/avs/scenario": 1,
-        "/camera/image": count,
-        "/joint_states": count,
-        "/tf": count,
-        "/avs/step": count,
-        "/truth/step": count,
+        topic: 1 if topic in ONCE_TOPICS else count for topic in TOPICS
     }
-    assert summary.message_count == 1 + 5 * count
+    assert summary.message_count == len(ONCE_TOPICS) + len(TICK_TOPICS) * count

@@ -13,9 +13,9 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from avs_cli.logio import msgs
-from avs_cli.logio.convert import TOPICS
+from avs_cli.logio.convert import CAMERA_FRAME, ONCE_TOPICS, TICK_TOPICS, TOPICS
 from avs_cli.logio.reader import read_metadata, read_scenario_yaml
-from avs_cli.logio.transforms import rotation_from_quaternion
+from avs_cli.geometry import rotation_from_quaternion
 
 
 @pytest.fixture
@@ -44,7 +44,7 @@ def test_the_plain_mcap_reader_opens_the_log_with_ros2_profile_and_encodings(log
 def test_mcap_ros2_decodes_every_message(log) -> None:
     path, ticks = log
     decoded = decoded_messages(path)
-    assert len(decoded) == 1 + 5 * len(ticks)
+    assert len(decoded) == len(ONCE_TOPICS) + len(TICK_TOPICS) * len(ticks)
     images = [d.decoded_message for d in decoded if d.channel.topic == "/camera/image"]
     assert bytes(images[3].data) == ticks[3].image.tobytes()
     steps = [d.decoded_message for d in decoded if d.channel.topic == "/avs/step"]
@@ -77,6 +77,8 @@ def test_standard_schemas_match_the_ros2_humble_definitions() -> None:
         msgs.JOINT_STATE_TYPE,
         msgs.TF_MESSAGE_TYPE,
         msgs.STRING_TYPE,
+        msgs.CAMERA_INFO_TYPE,
+        msgs.IMAGE_MARKER_TYPE,
     ):
         for name, (_, fielddefs) in get_types_from_msg(msgs.SCHEMAS[typename], typename).items():
             assert fielddefs == humble.fielddefs[name][1], name
@@ -87,15 +89,19 @@ def test_log_time_publish_time_and_header_stamp_are_the_tick_stamp(log) -> None:
     stamps = {t.stamp_ns for t in ticks}
     for _, channel, message, decoded in decoded_messages(path):
         assert message.log_time == message.publish_time
-        if channel.topic == "/avs/scenario":
+        if channel.topic in ONCE_TOPICS:
             assert message.log_time == ticks[0].stamp_ns
-            continue
         assert message.log_time in stamps
-        headers = (
-            [t.header for t in decoded.transforms] if channel.topic == "/tf" else [decoded.header]
-        )
-        for header in headers:
-            assert header.stamp.sec * 1_000_000_000 + header.stamp.nanosec == message.log_time
+        if channel.topic in ("/tf", "/tf_static"):
+            stamps_in = [t.header.stamp for t in decoded.transforms]
+        elif channel.topic == "/camera/image/annotations":
+            stamps_in = [a.timestamp for a in (*decoded.circles, *decoded.points)]
+        elif hasattr(decoded, "header"):
+            stamps_in = [decoded.header.stamp]
+        else:  # std_msgs/String
+            stamps_in = []
+        for stamp in stamps_in:
+            assert stamp.sec * 1_000_000_000 + stamp.nanosec == message.log_time
 
 
 def test_the_scenario_is_the_first_message_and_the_metadata_record_is_avs(log) -> None:
@@ -123,17 +129,17 @@ def test_images_are_mono8_in_the_camera_frame(log) -> None:
         d.decoded_message for d in decoded_messages(path) if d.channel.topic == "/camera/image"
     )
     height, width = ticks[0].image.shape
-    assert (image.encoding, image.header.frame_id) == ("mono8", "camera")
+    assert (image.encoding, image.header.frame_id) == ("mono8", "camera_optical_frame")
     assert (image.height, image.width, image.step, image.is_bigendian) == (height, width, width, 0)
 
 
-def test_tf_holds_the_world_to_camera_and_world_to_target_poses(log) -> None:
+def test_tf_without_arm_links_holds_the_world_to_camera_and_world_to_target_poses(log) -> None:
     path, ticks = log
     tfs = [d.decoded_message for d in decoded_messages(path) if d.channel.topic == "/tf"]
     for tick, tf in zip(ticks, tfs, strict=True):
         poses = {t.child_frame_id: t for t in tf.transforms}
         assert {t.header.frame_id for t in tf.transforms} == {"world"}
-        for child, w_T_x in (("camera", tick.w_T_c), ("target", tick.w_T_t)):
+        for child, w_T_x in ((CAMERA_FRAME, tick.w_T_c), ("target", tick.w_T_t)):
             transform = poses[child].transform
             q = [
                 transform.rotation.x,

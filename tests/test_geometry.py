@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from avs_cli.logio.transforms import quaternion_from_rotation, rotation_from_quaternion
+from avs_cli.geometry import quaternion_from_rotation, rotation_from_quaternion
 
 unit_quaternions = (
     st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=4, max_size=4)
