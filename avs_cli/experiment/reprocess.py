@@ -60,7 +60,7 @@ from avs_cli.core.step import (
     track_image,
 )
 from avs_cli.errors import AvsError, LogError, ScenarioError
-from avs_cli.experiment import build
+from avs_cli.experiment import build, offline_batch
 from avs_cli.experiment.metrics import phases
 from avs_cli.experiment.scenario import (
     Scenario,
@@ -464,23 +464,59 @@ def build_diff(
 # ---- many parameter sets over one log ---------------------------------------------------
 
 
-@dataclass(frozen=True)
 class OfflineRun:
-    """One parameter set's open-loop re-run (``reprocess_many``); ``error`` set when it failed."""
+    """One parameter set's open-loop re-run (``reprocess_many``); ``error`` set when it failed.
 
-    overrides: tuple[str, ...]
-    scenario: Scenario | None
-    steps: tuple[ServoStep, ...] = field(repr=False)
-    error: str | None = None
+    ``steps`` (the ServoStep records) are built on first use; ``command`` and
+    ``command_applied`` (T, n) come without them."""
+
+    def __init__(
+        self, overrides: tuple[str, ...], scenario: Scenario | None, history: offline_batch.History,
+        error: str | None, n_joints: int,
+    ) -> None:
+        self.overrides = overrides
+        self.scenario = scenario
+        self.error = error
+        self._history = history
+        self._n_joints = n_joints
+        self._steps: tuple[ServoStep, ...] | None = None
+        self._commands: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __repr__(self) -> str:
+        return f"OfflineRun(overrides={self.overrides!r}, ticks={len(self._history)}, error={self.error!r})"
+
+    @property
+    def steps(self) -> tuple[ServoStep, ...]:
+        if self._steps is None:
+            self._steps = self._history.steps()
+        return self._steps
+
+    def _both(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._commands is None:
+            self._commands = self._history.commands(self._n_joints)
+        return self._commands
+
+    @property
+    def command(self) -> np.ndarray:
+        """(T, n) u(k) from the control law [joint_unit per tick]."""
+        return self._both()[0]
+
+    @property
+    def command_applied(self) -> np.ndarray:
+        """(T, n) u(k) after the limit [joint_unit per tick]."""
+        return self._both()[1]
 
 
 def reprocess_many(
     log: Path,
     override_sets: Sequence[Sequence[str]],
     progress: Callable[[int, int], None] | None = None,
+    stacked: bool = True,
 ) -> tuple[tuple[ServoStep, ...], np.ndarray, tuple[str, ...], list[OfflineRun]]:
     """Re-run one log under several parameter sets, decoding the log once and tracking once
-    per distinct tracker configuration (tracking does not depend on gains).
+    per distinct tracker configuration (tracking does not depend on gains), and running the
+    sets that share their structure as stacked arrays (:mod:`~avs_cli.experiment.offline_batch`;
+    ``stacked`` False: one servo_update per set and tick, the reference).
 
     Returns (recorded steps, t_s, controlled joints, one OfflineRun per set, in order). A set
     whose scenario is invalid raises (bad input); a set that fails numerically mid-run is kept
@@ -498,8 +534,11 @@ def reprocess_many(
         groups.setdefault(json.dumps(s.tracker.model_dump(mode="json"), sort_keys=True), []).append(i)
     states: list[ServoState | None] = [None] * len(scenarios)
     group_trackers: dict[str, trk.TrackerState] = {}
-    steps: list[list[ServoStep]] = [[] for _ in scenarios]
+    histories = [offline_batch.History() for _ in scenarios]
     errors: list[str | None] = [None] * len(scenarios)
+    # per tracker group: its stacked sub-groups and the sets that run one by one
+    stacks: dict[str, list[offline_batch.StackedGroup]] = {}
+    singles: dict[str, list[int]] = {}
     recorded: list[ServoStep] = []
     stamps: list[int] = []
     joints: tuple[str, ...] = ()
@@ -512,18 +551,38 @@ def reprocess_many(
                 states[i] = initial_state(np.asarray(tick.image), p)
             for key, members in groups.items():
                 group_trackers[key] = states[members[0]].tracker
+                stacks[key], singles[key] = _stacked_groups(members, params, states, histories, stacked)
         for key, members in groups.items():
             frame = track_image(group_trackers[key], tick.image, params[members[0]])
             group_trackers[key] = frame.tracker
-            for i in members:
+            alone_now = list(singles[key])
+            for group in list(stacks[key]):
+                try:
+                    group.step(frame, applied_prev)
+                except offline_batch.NUMERICAL_ERRORS:
+                    # from this tick on, each set of the group alone (and failing alone)
+                    stacks[key].remove(group)
+                    for i, state in zip(group.members, group.single_states()):
+                        states[i] = state
+                    singles[key].extend(group.members)
+                    alone_now.extend(group.members)
+                    continue
+                for i, state in group.left.items():  # stopped by the monitor: alone from k + 1
+                    states[i] = state
+                    singles[key].append(i)
+                group.left.clear()
+                if not group.members:
+                    stacks[key].remove(group)
+            singles[key].sort()
+            for i in sorted(alone_now):
                 if errors[i] is not None:
                     continue
                 try:
                     states[i], step = servo_update(states[i], frame, params[i], applied_prev)
-                except (np.linalg.LinAlgError, FloatingPointError, ValueError) as error:
+                except offline_batch.NUMERICAL_ERRORS as error:
                     errors[i] = f"stopped at step {k}: {error.__class__.__name__}: {error}"
                     continue
-                steps[i].append(step)
+                histories[i].single().append(step)
         recorded.append(tick.servo)
         stamps.append(tick.stamp_ns)
         applied_prev = tick.servo.command_applied
@@ -533,7 +592,29 @@ def reprocess_many(
         raise LogError(f"{log} holds no whole tick to re-run")
     t_s = (np.asarray(stamps) - stamps[0]) * 1e-9
     runs = [
-        OfflineRun(tuple(o), s, tuple(st), e)
-        for o, s, st, e in zip(override_sets, scenarios, steps, errors)
+        OfflineRun(tuple(o), s, h, e, len(joints))
+        for o, s, h, e in zip(override_sets, scenarios, histories, errors)
     ]
     return tuple(recorded), t_s, joints, runs
+
+
+def _stacked_groups(
+    members: list[int], params: Sequence[ServoParams], states: Sequence[ServoState | None],
+    histories: Sequence[offline_batch.History], stacked: bool,
+) -> tuple[list[offline_batch.StackedGroup], list[int]]:
+    """The tracker group's sets split into stacked groups (two or more sets of one structure)
+    and the sets that run alone."""
+    by_structure: dict[str, list[int]] = {}
+    alone: list[int] = []
+    for i in members:
+        if stacked and offline_batch.stackable(params[i]):
+            by_structure.setdefault(offline_batch.structure_key(params[i]), []).append(i)
+        else:
+            alone.append(i)
+    groups = []
+    for sets in by_structure.values():
+        if len(sets) > 1:
+            groups.append(offline_batch.StackedGroup(sets, params, states, histories))  # type: ignore[arg-type]
+        else:
+            alone.extend(sets)
+    return groups, sorted(alone)
