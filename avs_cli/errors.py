@@ -27,3 +27,7 @@ class OutputError(AvsError):
 
 class LogWarning(UserWarning):
     """A log was read with damage skipped (e.g. a chunk that failed its CRC); one line each."""
+
+
+class ExecutorError(AvsError):
+    """Many runs cannot be executed as asked (e.g. a Dask scheduler that cannot be reached)."""

@@ -34,7 +34,17 @@ def compare_command(
         list[str] | None,
         typer.Option("--set", "-s", metavar="KEY.PATH=VALUE", help="Override applied to every gain set (closed loop)."),
     ] = None,
-    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes [default: the cores].")] = None,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes [default: the cores; "
+                                                                          "Dask LocalCluster: 2].")] = None,
+    executor: Annotated[
+        str, typer.Option("--executor", metavar="local|dask",
+                          help="Where the closed-loop runs go: local worker processes or Dask (the dask extra).")
+    ] = "local",
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", metavar="ADDRESS",
+                                 help="Join this Dask scheduler, e.g. tcp://host:8786 (implies --executor dask) "
+                                      "[default: a LocalCluster of --jobs workers].")
+    ] = None,
     offline: Annotated[
         Path | None, typer.Option("--offline", help="Compare OPEN LOOP by re-running this log's recorded images.")
     ] = None,
@@ -45,14 +55,16 @@ def compare_command(
     extra: Annotated[list[Path] | None, typer.Argument(hidden=True)] = None,
 ) -> None:
     """Compare gain sets: closed-loop runs of the same scenario and seed in parallel worker
-    processes, or (--offline LOG) open-loop re-runs of one log. Writes compare.md, compare.csv,
-    compare.json, overlay.png and (closed loop) each run's folder with its log."""
+    processes (local, or on Dask with --executor dask), or (--offline LOG) open-loop re-runs
+    of one log. Writes compare.md, compare.csv, compare.json, overlay.png and (closed loop)
+    each run's folder with its log."""
     from avs_cli.experiment.compare import (  # lazy (see avs_cli.cli)
         compare_closed_loop,
         compare_offline,
         gain_sets_from,
         validate,
     )
+    from avs_cli.experiment.executor import make_executor
 
     # `--gains a.yaml b.yaml` puts b.yaml among the positional arguments: they are gain files too.
     positional = [*(extra or [])]
@@ -72,8 +84,9 @@ def compare_command(
         scenarios = validate(scenario, set_ or [], sets)
         if out_dir is None:
             out_dir = Path("results") / scenarios[0].name / f"compare-{stamp}"
-        with progress_bar(f"avs compare {scenarios[0].name}", len(sets), enabled=not quiet, unit="runs") as progress:
-            rows = compare_closed_loop(scenario, sets, out_dir, base=set_ or [], jobs=jobs, progress=progress)
+        with make_executor(executor, jobs, scheduler) as runner, progress_bar(
+                f"avs compare {scenarios[0].name}", len(sets), enabled=not quiet, unit="runs") as progress:
+            rows = compare_closed_loop(scenario, sets, out_dir, base=set_ or [], progress=progress, executor=runner)
     if not quiet:
         from rich.table import Table
 

@@ -1,7 +1,8 @@
 """``avs compare``: one scenario under several gain sets, side by side.
 
 Closed loop (default): each gain set re-simulates the same scenario and seed in its own worker
-process (``run_scenario``), so the answer is "what would have happened". ``--offline LOG``
+process (``run_scenario``, through the executor of :mod:`avs_cli.experiment.executor`: local
+processes or a Dask cluster), so the answer is "what would have happened". ``--offline LOG``
 instead re-runs the log's recorded images (``reprocess_many``): open loop, "what these gains
 would have commanded at the recorded views"; every output says so.
 
@@ -29,15 +30,14 @@ a counterfactual command was not finite or exceeded ``DIVERGED_COMMAND``, else *
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import itertools
 import json
-import multiprocessing
 import os
 import re
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,7 +45,8 @@ from typing import Any
 import numpy as np
 
 from avs_cli.errors import AvsError, ScenarioError
-from avs_cli.experiment.metrics import FEATURES, _tolerances, phases
+from avs_cli.experiment.executor import Executor, LocalExecutor, RunOutcome, RunSpec
+from avs_cli.experiment.metrics import FEATURES, phases
 from avs_cli.experiment.plots import command_overlay_figure, overlay_figure
 from avs_cli.experiment.reprocess import (
     DIVERGED_COMMAND,
@@ -59,12 +60,17 @@ from avs_cli.experiment.scenario import (
     load_raw,
     scenario_from_mapping,
 )
-from avs_cli.experiment.trace import Trace
+from avs_cli.experiment.trace import Trace, trace_from_log
+from avs_cli.experiment.verdicts import (  # noqa: F401  (re-exported)
+    OSCILLATION_REVERSALS,
+    VERDICTS,
+    oscillation,
+    reversals,
+    verdict,
+)
+from avs_cli.logio.sinks import log_path as format_log_path
 
-VERDICTS = ("tracked", "sluggish", "oscillating", "lost track", "diverged")
 OPEN_LOOP_VERDICT = "open loop"
-#: sign reversals of a feature's error beyond its tolerance, within one phase, that mean oscillating
-OSCILLATION_REVERSALS = 3
 _GRID_RE = re.compile(r"^\s*([^=]+?)\s*=(.*)$", re.DOTALL)
 
 
@@ -121,8 +127,8 @@ def grid_gain_sets(specs: Sequence[str]) -> list[GainSet]:
     return sets
 
 
-def validate(scenario_path: Path, base: Sequence[str], gain_sets: Sequence[GainSet]) -> list[Scenario]:
-    """Every gain set's scenario, validated before any run starts (ScenarioError on bad input)."""
+def _mappings(scenario_path: Path, base: Sequence[str], gain_sets: Sequence[GainSet]) -> list[tuple[dict, str]]:
+    """Every gain set's raw scenario mapping (overrides applied) and its source for messages."""
     if not gain_sets:
         raise ScenarioError("no gain sets: give --gains FILE ... or --grid KEY=V1,V2")
     labels = [g.label for g in gain_sets]
@@ -134,62 +140,26 @@ def validate(scenario_path: Path, base: Sequence[str], gain_sets: Sequence[GainS
         mapping = json.loads(json.dumps(raw))  # a deep copy of plain YAML data
         for assignment in (*base, *g.overrides):
             apply_override(mapping, assignment)
-        out.append(scenario_from_mapping(mapping, f"{scenario_path} [{g.label}]"))
+        out.append((mapping, f"{scenario_path} [{g.label}]"))
     return out
 
 
-# ---- verdicts ---------------------------------------------------------------------------
+def validate(scenario_path: Path, base: Sequence[str], gain_sets: Sequence[GainSet]) -> list[Scenario]:
+    """Every gain set's scenario, validated before any run starts (ScenarioError on bad input)."""
+    return [scenario_from_mapping(mapping, source) for mapping, source in _mappings(scenario_path, base, gain_sets)]
 
 
-def reversals(error: np.ndarray, tolerance: float) -> int:
-    """Sign alternations of the excursions of ``error`` (K,) beyond ±tolerance."""
-    signs = np.sign(error[np.abs(error) > tolerance])
-    if signs.size < 2:
-        return 0
-    return int(np.count_nonzero(np.diff(signs)))
+def run_specs(scenario_path: Path, gain_sets: Sequence[GainSet], base: Sequence[str] = ()) -> list[RunSpec]:
+    """One executor run spec per gain set, every one validated before any run starts; the run
+    folder of set i is ``NN-<label>``."""
+    specs = []
+    for i, (g, (mapping, source)) in enumerate(zip(gain_sets, _mappings(scenario_path, base, gain_sets))):
+        scenario_from_mapping(mapping, source)
+        specs.append(RunSpec(_slug(i, g.label), mapping, source))
+    return specs
 
 
-def oscillation(trace: Trace, scenario: Scenario) -> int:
-    """The most sign reversals beyond tolerance of any feature in any phase."""
-    tol = _tolerances(scenario)
-    worst = 0
-    for ph in phases(scenario):
-        sel = (trace.t_s >= ph.start_s) & (trace.t_s < ph.end_s)
-        for i in range(len(FEATURES)):
-            worst = max(worst, reversals(trace.affine_error[sel, i], float(tol[i])))
-    return worst
-
-
-def verdict(summary: dict | None, trace: Trace | None, scenario: Scenario, error: str | None) -> str:
-    """The closed-loop verdict of one run, by the rules in this module's docstring."""
-    if error is not None or summary is None or trace is None or not len(trace.t_s):
-        return "diverged"
-    if not summary.get("outcome", "").startswith("completed") or summary.get("estimate_diverging"):
-        return "diverged"
-    if summary.get("tracker_lost_any"):
-        return "lost track"
-    if oscillation(trace, scenario) >= OSCILLATION_REVERSALS:
-        return "oscillating"
-    if not all(p["back"] for p in summary.get("phases", [])):
-        return "sluggish"
-    return "tracked"
-
-
-# ---- closed-loop runs in worker processes -------------------------------------------------
-
-
-def _closed_loop_worker(scenario_path: str, overrides: list[str], out_dir: str) -> dict:
-    """One closed-loop run in a worker process; never raises (the error becomes the result)."""
-    from avs_cli.experiment.run import run_scenario
-    from avs_cli.experiment.scenario import load_scenario
-
-    try:
-        scenario = load_scenario(Path(scenario_path), overrides)
-        result = run_scenario(scenario, Path(out_dir), figures=True)
-        return {"summary": result.summary, "trace": result.trace, "error": None}
-    except Exception as error:  # noqa: BLE001 - a crashing run is a result, not a crash
-        kind = "" if isinstance(error, AvsError) else f"{error.__class__.__name__}: "
-        return {"summary": None, "trace": None, "error": f"{kind}{error}".splitlines()[0]}
+# ---- closed-loop runs, through the executor ----------------------------------------------
 
 
 @dataclass
@@ -210,10 +180,6 @@ def _slug(index: int, label: str) -> str:
     return f"{index:02d}-" + (re.sub(r"[^A-Za-z0-9_.=-]+", "_", label).strip("_")[:60] or "set")
 
 
-def _start_method() -> str:
-    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-
-
 def compare_closed_loop(
     scenario_path: Path,
     gain_sets: Sequence[GainSet],
@@ -221,34 +187,43 @@ def compare_closed_loop(
     base: Sequence[str] = (),
     jobs: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    executor: Executor | None = None,
 ) -> list[CompareRow]:
-    """Run every gain set closed loop in ``jobs`` worker processes; write the outputs."""
-    scenarios = validate(scenario_path, base, gain_sets)
+    """Run every gain set closed loop on ``executor`` (default: a LocalExecutor of ``jobs``
+    processes, at most one per gain set); write the outputs. The overlay and the oscillation
+    count are read back from each run's log, so only summaries cross process boundaries."""
+    specs = run_specs(scenario_path, gain_sets, base)
+    scenarios = [scenario_from_mapping(spec.scenario, spec.source) for spec in specs]
     out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(gain_sets)))
-    run_dirs = [out_dir / _slug(i, g.label) for i, g in enumerate(gain_sets)]
-    results: dict[int, dict] = {}
-    context = multiprocessing.get_context(_start_method())
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures: dict[Future, int] = {
-            pool.submit(_closed_loop_worker, str(scenario_path), [*base, *g.overrides], str(d)): i
-            for i, (g, d) in enumerate(zip(gain_sets, run_dirs))
-        }
-        for done, future in enumerate(as_completed(futures), start=1):
-            i = futures[future]
-            try:
-                results[i] = future.result()
-            except Exception as error:  # noqa: BLE001 - a dead worker (e.g. a segfault) is a result
-                results[i] = {"summary": None, "trace": None, "error": f"worker failed: {error.__class__.__name__}: {error}"}
+    outcomes: dict[str, RunOutcome] = {}
+    with contextlib.ExitStack() as stack:
+        if executor is None:
+            executor = stack.enter_context(LocalExecutor(max(1, min(jobs or os.cpu_count() or 1, len(specs)))))
+        for done, outcome in enumerate(executor.map(specs, out_dir), start=1):
+            outcomes[outcome.run_id] = outcome
             if progress is not None:
-                progress(done, len(gain_sets))
+                progress(done, len(specs))
     rows = []
-    for i, (g, s, d) in enumerate(zip(gain_sets, scenarios, run_dirs)):
-        r = results[i]
-        rows.append(CompareRow(g.label, g.overrides, verdict(r["summary"], r["trace"], s, r["error"]), d,
-                               r["summary"], r["error"], r["trace"]))
+    for g, spec, s in zip(gain_sets, specs, scenarios):
+        o = outcomes[spec.run_id]
+        run_dir = o.run_dir or out_dir / spec.run_id
+        rows.append(CompareRow(g.label, g.overrides, o.verdict, run_dir, o.summary, o.error,
+                               _logged_trace(o, run_dir, s)))
     write_outputs(rows, scenarios[0], out_dir, open_loop=False)
     return rows
+
+
+def _logged_trace(outcome: RunOutcome, run_dir: Path, scenario: Scenario) -> Trace | None:
+    """The run's trace read back from its log (None when it left no readable log)."""
+    if outcome.status != "completed":
+        return None
+    log = format_log_path(scenario.log.format, run_dir)
+    if not log.exists():
+        return None
+    try:
+        return trace_from_log(log)
+    except AvsError:
+        return None
 
 
 def compare_offline(
@@ -265,7 +240,8 @@ def compare_offline(
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for g, run in zip(gain_sets, runs):
-        cmd, raw = run.command_applied, run.command  # (T, n), without building the step records
+        cmd = np.asarray([s.command_applied for s in run.steps]) if run.steps else np.zeros((0, rec_cmd.shape[1]))
+        raw = np.asarray([s.command for s in run.steps]) if run.steps else cmd
         n = len(cmd)
         finite = bool(np.all(np.isfinite(raw)))
         huge = bool(n and finite and np.max(np.abs(raw)) > DIVERGED_COMMAND)
@@ -284,7 +260,7 @@ def compare_offline(
     write_outputs(rows, runs[0].scenario, out_dir, open_loop=True)
     command_overlay_figure(
         t_s, rec_cmd,
-        {r.label: run.command_applied for r, run in zip(rows, runs) if len(run.command_applied)},
+        {r.label: np.asarray([s.command_applied for s in run.steps]) for r, run in zip(rows, runs) if run.steps},
         joints, runs[0].scenario, out_dir / "overlay.png",
         title=f"{runs[0].scenario.name}: applied commands per gain set, OPEN LOOP over {Path(log).name}",
     )

@@ -6,6 +6,7 @@ Metrics and figures read only this, so a live run and a log read back give the s
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -73,3 +74,16 @@ class Trace:
     def affine_error(self) -> np.ndarray:
         """(K, 4) x_a - x_ad."""
         return self.affine - np.array([0.0, 0.0, 1.0, 0.0])
+
+
+def trace_from_log(path: str | Path) -> Trace:
+    """The trace of a log read back (any format the reader opens; a truncated log up to its
+    last complete chunk). It equals the live run's trace tick for tick except ``clipped``,
+    which here counts only the servo's own command limit (the simulation's joint-limit
+    clipping is not in the log)."""
+    from avs_cli.logio.reader import read_ticks
+
+    builder = TraceBuilder()
+    for tick in read_ticks(path):
+        builder.add(tick)
+    return builder.build()

@@ -9,12 +9,12 @@ from testkit import PAPER, TINY
 from avs_cli.errors import ScenarioError
 from avs_cli.experiment.compare import (
     GainSet,
-    _closed_loop_worker,
     compare_offline,
     grid_gain_sets,
     load_gain_file,
     parse_grid,
     reversals,
+    run_specs,
     validate,
     verdict,
 )
@@ -82,9 +82,12 @@ def test_the_verdicts_follow_their_documented_rules(tiny):
     assert verdict(good, swinging, tiny, None) == "oscillating"
 
 
-def test_a_crashing_run_in_a_worker_is_returned_as_its_error(tmp_path):
-    result = _closed_loop_worker(str(tmp_path / "missing.yaml"), [], str(tmp_path / "out"))
-    assert result["summary"] is None and "no such scenario file" in result["error"]
+def test_gain_sets_become_run_specs_named_after_their_labels_each_validated():
+    specs = run_specs(PAPER, [GainSet("paper", ()), GainSet("fast K", ("controller.K_a[0]=0.3",))], TINY)
+    assert [s.run_id for s in specs] == ["00-paper", "01-fast_K"]
+    assert specs[1].scenario["controller"]["K_a"][0] == 0.3 and specs[1].source.endswith("[fast K]")
+    with pytest.raises(ScenarioError, match=r"\[bad\].*controller.K_a"):
+        run_specs(PAPER, [GainSet("bad", ("controller.K_a=[1,2]",))], TINY)
 
 
 def test_an_offline_comparison_is_labelled_open_loop_everywhere(tiny_logs, tmp_path):

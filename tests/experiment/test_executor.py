@@ -1,0 +1,194 @@
+"""The executor seam, local worker processes: real runs in real processes, killed for real."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from testkit import PAPER
+
+from avs_cli.errors import ExecutorError
+from avs_cli.experiment.executor import LocalExecutor, RunSpec, check_specs, execute, make_executor
+from avs_cli.experiment.scenario import apply_override, load_raw
+from avs_cli.experiment.verdicts import VERDICTS
+
+TESTS = Path(__file__).resolve().parents[1]
+
+#: 64x64 images, a 0.05 m move right: about a second of work per simulated second on one core.
+SMALL = [
+    "camera.width_px=64",
+    "camera.height_px=64",
+    "tracker.template_px=7",
+    "tracker.search_px=4",
+    "tracker.min_marker_area_px=2",
+]
+
+
+def small_spec(run_id: str, duration_s: float = 1.0, *extra: str, **options) -> RunSpec:
+    """A short closed-loop run at 64x64; ``duration_s`` long, the move in its middle half."""
+    raw = load_raw(PAPER)
+    motion = f"[{{kind: translate, axis: right, amount: 0.05, start_s: {duration_s / 4}, end_s: {duration_s / 2}}}]"
+    for assignment in [*SMALL, f"duration_s={duration_s}", f"target.motions={motion}", *extra]:
+        apply_override(raw, assignment)
+    return RunSpec(run_id, raw, f"{PAPER.name} [{run_id}]", **options)
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_execute_runs_a_spec_into_its_folder_and_judges_it(tmp_path):
+    outcome = execute(small_spec("one"), tmp_path / "one")
+    assert outcome.status == "completed" and outcome.error is None
+    assert outcome.summary == json.loads((tmp_path / "one" / "summary.json").read_text())
+    assert outcome.verdict in VERDICTS and outcome.oscillation_reversals is not None
+    assert {"log.mcap", "scenario.yaml", "affine.png", "points.png"} <= {p.name for p in (tmp_path / "one").iterdir()}
+    assert outcome.run_dir == tmp_path / "one" and outcome.wall_s > 0
+
+
+def test_a_run_that_raises_in_a_worker_is_returned_as_its_error_in_one_line(tmp_path):
+    outcome = execute(small_spec("bad", 1.0, "controller.K_a=[1, 2]"), tmp_path / "bad")
+    assert (outcome.status, outcome.verdict, outcome.summary) == ("failed", "diverged", None)
+    assert "[bad]" in outcome.error and "controller.K_a" in outcome.error and "\n" not in outcome.error
+
+
+def test_without_figures_and_log_only_the_summary_and_scenario_stay(tmp_path):
+    outcome = execute(small_spec("lean", 1.0, figures=False, keep_log=False), tmp_path / "lean")
+    assert outcome.status == "completed"
+    assert {p.name for p in (tmp_path / "lean").iterdir()} == {"summary.json", "scenario.yaml"}
+
+
+def test_run_ids_must_be_unique_folder_names_before_anything_starts(tmp_path):
+    with pytest.raises(ExecutorError, match="used twice"):
+        check_specs([small_spec("a"), small_spec("a")])
+    for bad in ("../up", "a b", "..", ""):
+        with pytest.raises(ExecutorError, match="not a folder name"):
+            LocalExecutor(1).map([small_spec(bad)], tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_make_executor_gives_local_processes_and_refuses_unknown_kinds():
+    assert isinstance(make_executor("local", 3, None), LocalExecutor)
+    assert make_executor("local", 3, None).jobs == 3
+    with pytest.raises(ExecutorError, match="unknown executor 'ray'"):
+        make_executor("ray", None, None)  # type: ignore[arg-type]
+
+
+def test_the_local_executor_yields_every_run_with_the_summary_it_wrote(tmp_path):
+    specs = [small_spec(f"seed={i}", 1.0, f"seed={i}", f"controller.K_a[0]={0.03 * (i + 1)}") for i in range(3)]
+    started = []
+    with LocalExecutor(2) as ex:
+        outcomes = {o.run_id: o for o in ex.map(specs, tmp_path, on_start=started.append)}
+    assert sorted(started) == sorted(outcomes) == sorted(s.run_id for s in specs)
+    for spec in specs:
+        o = outcomes[spec.run_id]
+        assert o.status == "completed" and o.run_dir == tmp_path / spec.run_id
+        assert o.summary == json.loads((o.run_dir / "summary.json").read_text())
+    # the same run in this process gives the same summary and verdict: the worker adds nothing
+    here = execute(specs[0], tmp_path / "here")
+    assert (here.summary, here.verdict) == (outcomes["seed=0"].summary, outcomes["seed=0"].verdict)
+
+
+def test_a_run_past_the_timeout_has_its_worker_killed_and_the_others_go_on(tmp_path):
+    # 600 simulated seconds take far longer than 3 s on any machine; the quick runs have their
+    # own generous limit, so a loaded machine cannot time them out
+    quick = {"figures": False, "timeout_s": 300.0}
+    specs = [small_spec("endless", 600.0), small_spec("quick-a", 0.5, **quick), small_spec("quick-b", 0.5, **quick)]
+    pids = {}
+    with LocalExecutor(2) as ex:
+        on_start = lambda run_id: pids.setdefault(run_id, ex.pid_of(run_id))  # noqa: E731
+        outcomes = {o.run_id: o for o in ex.map(specs, tmp_path, timeout_s=3.0, on_start=on_start)}
+        assert len(ex.worker_pids()) == 2  # the killed worker was replaced
+    endless = outcomes["endless"]
+    assert (endless.status, endless.verdict, endless.summary) == ("timeout", "diverged", None)
+    assert "3 s" in endless.error and 3.0 <= endless.wall_s < 15.0
+    assert not alive(pids["endless"])
+    assert (tmp_path / "endless" / "log.mcap").exists()  # the partial folder stays (avs recover can repair it)
+    assert outcomes["quick-a"].status == outcomes["quick-b"].status == "completed"
+
+
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGSEGV])
+def test_a_worker_that_dies_gives_crashed_for_its_run_and_is_replaced(tmp_path, how):
+    specs = [small_spec("victim", 30.0)] + [small_spec(r, 0.5, figures=False) for r in "abc"]
+    with LocalExecutor(2) as ex:
+        def on_start(run_id):
+            if run_id == "victim":
+                os.kill(ex.pid_of(run_id), how)
+
+        outcomes = {o.run_id: o for o in ex.map(specs, tmp_path, on_start=on_start)}
+        assert len(ex.worker_pids()) == 2
+    victim = outcomes["victim"]
+    assert (victim.status, victim.verdict, victim.summary) == ("crashed", "diverged", None)
+    assert how.name in victim.error
+    assert [outcomes[r].status for r in "abc"] == ["completed"] * 3
+
+
+def test_workers_are_gone_after_close_and_a_new_map_starts_new_ones(tmp_path):
+    ex = LocalExecutor(1)
+    with ex:
+        first = list(ex.map([small_spec("one", 0.5)], tmp_path))
+        pids = ex.worker_pids()
+    assert first[0].status == "completed" and len(pids) == 1
+    deadline = time.monotonic() + 5
+    while alive(pids[0]) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not alive(pids[0])
+
+
+CTRL_C_CLIENT = textwrap.dedent("""
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    sys.path.insert(0, {here!r})
+    from pathlib import Path
+    from test_executor import small_spec
+    from avs_cli.experiment.executor import LocalExecutor
+
+    if __name__ == "__main__":
+        with LocalExecutor(2) as ex:
+            def started(run_id):
+                print("started", run_id, ex.pid_of(run_id), flush=True)
+            try:
+                for outcome in ex.map([small_spec("long-a", 300.0), small_spec("long-b", 300.0)], Path({out!r}),
+                                      on_start=started):
+                    print("outcome", outcome.run_id, flush=True)
+            except KeyboardInterrupt:
+                print("KeyboardInterrupt", flush=True)
+                sys.exit(130)
+""")
+
+
+def test_ctrl_c_kills_the_workers_within_two_seconds_and_reraises(tmp_path):
+    script = tmp_path / "client.py"
+    script.write_text(CTRL_C_CLIENT.format(tests=str(TESTS), here=str(Path(__file__).parent), out=str(tmp_path / "out")))
+    # its own session, so the SIGINT below reaches its process group as a terminal's Ctrl-C would
+    child = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             text=True, start_new_session=True)
+    pids = []
+    try:
+        while len(pids) < 2:
+            line = child.stdout.readline()
+            assert line, "the client ended before both runs started"
+            if line.startswith("started"):
+                pids.append(int(line.split()[2]))
+        time.sleep(1.0)  # both runs are under way
+        assert all(alive(p) for p in pids)
+        sent = time.monotonic()
+        os.killpg(child.pid, signal.SIGINT)
+        rest = child.communicate(timeout=15)[0]
+        took = time.monotonic() - sent
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+    assert child.returncode == 130 and "KeyboardInterrupt" in rest, rest
+    assert "outcome" not in rest
+    assert took < 2.0, f"the client took {took:.2f} s to stop"
+    assert not any(alive(p) for p in pids)
