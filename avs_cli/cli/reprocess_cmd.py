@@ -30,6 +30,7 @@ def reprocess_command(
         bool | None, typer.Option("--figure/--no-figure", help="Draw diff.png [default: with the log, not with --no-log].")
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing non-empty --out folder (when done).")] = False,
     image_topic: Annotated[
         str | None, typer.Option("--image-topic", help="A bag avs did not write: its sensor_msgs/Image topic "
                                                        "(mono8, rgb8, bgr8). Needs --joint-topic and --setup.")
@@ -59,7 +60,7 @@ def reprocess_command(
     _, recorded = recorded_scenario(log)
     with progress_bar(f"avs reprocess {log.name}", recorded.n_ticks, enabled=not quiet) as progress:
         result = reprocess(log, overrides, out_dir=out_dir, progress=progress, write_log=not no_log,
-                           figure=figure)
+                           figure=figure, force=force)
     diff = result.diff
     if not quiet:
         out.print(f"open loop re-run of {log.name}: {diff['ticks']} ticks, "

@@ -71,6 +71,7 @@ from avs_cli.experiment.scenario import (
 from avs_cli.logio import reader
 from avs_cli.logio.frames import ServoFrame, read_servo_frames
 from avs_cli.logio.records import Tick
+from avs_cli.logio.safe_io import check_apart, create_run_folder, write_atomic
 from avs_cli.logio.sinks import LogFormat, open_sink
 
 #: Top-level scenario sections an offline re-run may change; the rest is fixed by the recording.
@@ -322,6 +323,28 @@ def reprocess(
     progress: Callable[[int, int], None] | None = None,
     write_log: bool = True,
     figure: bool | None = None,
+    force: bool = False,
+) -> ReprocessResult:
+    """Re-run the recorded images of ``log`` (see :func:`_reprocess_in`) into ``out_dir``: a
+    new or empty folder apart from the log, locked while written (``force``: an existing one
+    is replaced when done; :func:`~avs_cli.logio.safe_io.create_run_folder`). A re-run needs
+    every tick: a log with a damaged chunk is refused, and a failed re-run leaves nothing."""
+    log = Path(log)
+    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(log, overrides)
+    check_apart(out_dir, [log], "--out")
+    with create_run_folder(out_dir, force, keep_on_error=False) as folder:
+        result = _reprocess_in(log, overrides, folder.work, progress, write_log, figure)
+    log_path = None if result.log_path is None else folder.path / result.log_path.name
+    return dataclasses.replace(result, out_dir=folder.path, log_path=log_path)
+
+
+def _reprocess_in(
+    log: Path,
+    overrides: Sequence[str],
+    out_dir: Path,
+    progress: Callable[[int, int], None] | None,
+    write_log: bool,
+    figure: bool | None,
 ) -> ReprocessResult:
     """Re-run the recorded images of ``log`` through ``servo_step`` with ``overrides``.
 
@@ -338,10 +361,8 @@ def reprocess(
     recorded_yaml, rec_scenario = recorded_scenario(log)
     scenario = scenario_with_overrides(recorded_yaml, overrides, f"{log} (embedded scenario)")
     params = build.servo_params(scenario)
-    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(log, overrides)
-    out_dir.mkdir(parents=True, exist_ok=True)
     yaml_text = resolved_yaml(scenario)
-    (out_dir / "scenario.yaml").write_text(yaml_text)
+    write_atomic(out_dir / "scenario.yaml", yaml_text)
     fmt, storage = _reprocess_log_format(log)
     log_path = out_dir / REPROCESS_LOG_NAMES[fmt] if write_log else None
     metadata = {
@@ -362,7 +383,7 @@ def reprocess(
     with sink if sink is not None else nullcontext():
         state: ServoState | None = None
         applied_prev: np.ndarray | None = None
-        frames = reader.read_recorded_ticks(log) if sink is not None else read_servo_frames(log)
+        frames = reader.read_recorded_ticks(log, complete=True) if sink is not None else read_servo_frames(log)
         for k, recorded_tick in enumerate(frames):
             # a RecordedTick (its messages are copied into the new log) or a ServoFrame
             tick = recorded_tick.tick if sink is not None else recorded_tick
@@ -392,7 +413,7 @@ def reprocess(
     t_s = (np.asarray(stamps) - stamps[0]) * 1e-9
     note = _stop_note(_is_truncated(log), len(steps), n_expected, rec_scenario.period_s, stopped)
     diff = build_diff(log, overrides, rec_scenario, recorded, steps, t_s, joints, note)
-    (out_dir / "diff.json").write_text(json.dumps(diff, indent=2) + "\n")
+    write_atomic(out_dir / "diff.json", json.dumps(diff, indent=2) + "\n")
     if figure:
         from avs_cli.experiment.plots import command_diff_figure  # matplotlib: only when drawn
 

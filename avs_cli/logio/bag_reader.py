@@ -57,8 +57,19 @@ def open_bag(path: Path) -> Iterator[AnyReader]:
             raise LogError(f"{path}: cannot read the bag: {error}") from error
         try:
             yield reader
+        except (LogError, GeneratorExit):
+            raise
+        except Exception as error:  # a corrupt bag while reading: rosbags' ReaderError (chunk
+            # checksum mismatch), zstd/lz4 errors, apsw.CorruptError, sqlite3.DatabaseError,
+            # struct/Overflow errors from a damaged record: one line, never a traceback
+            raise LogError(f"{path}: the bag is corrupt: {_one_line(error)}") from error
         finally:
             reader.close()
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split()) or type(error).__name__
+    return f"{type(error).__name__}: {text}" if type(error).__module__ not in ("builtins",) else text
 
 
 def _deserialize(reader: AnyReader, path: Path, data: bytes, topic: str, msgtype: str) -> Any:

@@ -279,12 +279,15 @@ class RunFolder:
     puts the outputs in place and releases it; an error exit removes a ``force`` build folder
     (the old contents stay) and releases the lock."""
 
-    def __init__(self, path: Path, force: bool) -> None:
+    def __init__(self, path: Path, force: bool, keep_on_error: bool = True) -> None:
         self.path = path
         self.force = force
+        self.keep_on_error = keep_on_error
         self.work = path
         self._locks: list[tuple[int, Path]] = []
         self._done = False
+        #: the folders this RunFolder made (removed again if abandoned empty)
+        self._made: list[Path] = []
 
     # ------------------------------------------------------------------------------------
     def open(self) -> RunFolder:
@@ -296,7 +299,9 @@ class RunFolder:
             if path.is_dir():
                 _refuse_if_busy(path)
                 self._refuse_unless_empty()
+            missing = [p for p in (path, *path.parents) if not os.path.lexists(p)]
             path.mkdir(parents=True, exist_ok=True)
+            self._made = missing
             self._locks.append(_lock(path))
             existing = self._refuse_unless_empty()  # again: another process may have written
             if existing:
@@ -341,7 +346,13 @@ class RunFolder:
             return
         if self.work != self.path:
             _remove_quietly(self.work)
+        elif not self.keep_on_error:  # the folder was new or empty: all of it is ours
+            for name in _entries(self.path):
+                _remove_quietly(self.path / name)
         self._release()
+        for folder in self._made:  # innermost first; only while empty: never what others wrote
+            with contextlib.suppress(OSError):
+                os.rmdir(folder)
 
     def _swap(self) -> None:
         old = self.path.with_name(f".{self.path.name}.avs-old-{os.getpid()}-{secrets.token_hex(3)}")
@@ -388,11 +399,12 @@ def _refuse_symlink_folder(path: Path) -> None:
         raise OutputError(f"{path} is a symlink; give the folder itself as --out")
 
 
-def create_run_folder(path: str | Path, force: bool = False) -> RunFolder:
+def create_run_folder(path: str | Path, force: bool = False, keep_on_error: bool = True) -> RunFolder:
     """Create (or take, if empty) the output folder ``path`` and lock it; see :class:`RunFolder`.
 
     An existing non-empty folder is refused unless ``force``, which replaces its contents
     atomically when the block ends. A folder another process is writing is refused either way
-    (:class:`FolderBusy`).
+    (:class:`FolderBusy`). A block that ends in an error keeps what it wrote (a run's log up
+    to the failure) unless ``keep_on_error`` is False; a folder it made and left empty goes.
     """
-    return RunFolder(Path(path), force).open()
+    return RunFolder(Path(path), force, keep_on_error).open()

@@ -165,3 +165,21 @@ def test_recover_onto_a_hard_link_of_its_input_is_one_line_and_the_input_is_whol
     line = one_line_error(runner.invoke(app, ["recover", str(source), "--out", str(tmp_path / "hard.mcap")]))
     assert "the same file" in line
     assert _sha(source) == before and source.stat().st_size == log.stat().st_size
+
+
+def test_reprocess_refuses_a_damaged_log_in_one_line_and_writes_nothing(log, tmp_path) -> None:
+    from mcap.reader import make_reader
+
+    with open(log, "rb") as f:
+        chunk = make_reader(f).get_summary().chunk_indexes[1]
+    data = bytearray(log.read_bytes())
+    data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0x01
+    bad = tmp_path / "in" / "bad.mcap"
+    bad.parent.mkdir()
+    bad.write_bytes(bytes(data))
+    before = _sha(bad)
+    for extra in ([], ["--no-log"]):
+        line = one_line_error(runner.invoke(app, ["reprocess", str(bad), "--out", str(tmp_path / "re"), "-q", *extra]))
+        assert "chunk 1" in line and "failed its CRC" in line and "every tick" in line
+        assert not (tmp_path / "re").exists()
+    assert _sha(bad) == before

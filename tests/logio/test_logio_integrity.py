@@ -159,3 +159,65 @@ def test_recover_of_a_log_with_no_whole_tick_writes_nothing(log, tmp_path) -> No
     with pytest.raises(LogError, match="no whole tick: nothing to recover"):
         recover_log(cut, tmp_path / "fixed.mcap")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.mcap"]
+
+
+# -- every format: a damaged file is read, or refused in one line, never a traceback -----------
+
+BAG_VARIANTS = {
+    "mcap": ("mcap", "mcap", "run.mcap"),
+    "rosbag2-mcap": ("rosbag2", "mcap", "run_rosbag2"),
+    "rosbag2-sqlite3": ("rosbag2", "sqlite3", "run_rosbag2_sqlite3"),
+    "rosbag1": ("rosbag1", "mcap", "run.bag"),
+}
+#: seeded corruptions per format: a run of flipped bytes at a random offset
+CASES_PER_FORMAT = 12
+
+
+@pytest.fixture(scope="module")
+def every_format(tmp_path_factory) -> dict[str, Path]:
+    from avs_cli.logio.sinks import open_sink
+
+    rng = np.random.default_rng(21)
+    ticks = [build_tick(k, rng, shape=(128, 128), noise_image=True) for k in range(40)]
+    folder = tmp_path_factory.mktemp("formats")
+    paths = {}
+    for variant, (fmt, storage, name) in BAG_VARIANTS.items():
+        paths[variant] = folder / name
+        with open_sink(fmt, paths[variant], METADATA, storage) as sink:
+            for tick in ticks:
+                sink.write(tick)
+    return paths
+
+
+def _storage_file(path: Path) -> Path:
+    return max((p for p in path.iterdir() if p.suffix in (".mcap", ".db3")), key=lambda p: p.stat().st_size) if path.is_dir() else path
+
+
+@pytest.mark.parametrize("variant", BAG_VARIANTS)
+def test_a_corrupted_log_of_any_format_reads_or_is_refused_in_one_line(every_format, tmp_path, variant) -> None:
+    import shutil
+
+    source = every_format[variant]
+    rng = np.random.default_rng(sum(map(ord, variant)))
+    outcomes = {"read": 0, "refused": 0}
+    for case in range(CASES_PER_FORMAT):
+        copy = tmp_path / f"{case}_{source.name}"
+        if source.is_dir():
+            shutil.copytree(source, copy)
+        else:
+            shutil.copy(source, copy)
+        target = _storage_file(copy)
+        data = bytearray(target.read_bytes())
+        start = int(rng.integers(64, len(data) - 64))
+        for i in range(int(rng.integers(1, 16))):
+            data[start + i] ^= int(rng.integers(1, 256))
+        target.write_bytes(bytes(data))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", LogWarning)
+                list(read_ticks(copy))
+            outcomes["read"] += 1
+        except LogError as error:
+            assert "\n" not in str(error) and str(error), (case, start, str(error))
+            outcomes["refused"] += 1
+    assert sum(outcomes.values()) == CASES_PER_FORMAT
