@@ -7,7 +7,7 @@ joint increments per tick in ``joint_unit`` ('deg' or 'rad'), φ in ``angle_unit
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,3 +41,12 @@ class ServoStep:
     tracker_lost: np.ndarray
     #: True when the estimator skipped the update at k (see EstimatorConfig)
     estimator_skipped: bool = False
+    #: (P,) uint8 per template: 0 held, 1 lost by score, 2 lost by a jump, 3 re-acquired at k
+    #: (``avs_cli.core.recovery.TRACK_*``); empty when not recorded
+    tracker_status: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint8))
+    #: points the affine fit used at k (P unless masked features dropped lost ones)
+    points_used: int = 0
+    #: why the estimator skipped at k: "", "lost", "reacquired", "degenerate" or "stopped"
+    skip_reason: str = ""
+    #: "" while running; once the monitor stopped the arm, its reason (every later tick too)
+    safe_stop_reason: str = ""

@@ -10,6 +10,12 @@ Tick k (``servo_step``):
 3. for k > 0, eq. (4) updates Ĵ_a and Ĵ_x side by side from Δx_a, Δx and the command
    applied at k-1 (skipped while a template is lost or the fit is degenerate);
 4. the control law (eq. (5), (13) or (14)) gives u(k); the rate limit gives u_applied(k).
+
+What a view that goes wrong changes (:mod:`~avs_cli.core.recovery`, :mod:`~avs_cli.core.monitor`,
+each off in the defaults of ``ServoParams``, so the paper's plain loop is the default here; the
+scenario layer chooses its own defaults): step 1 may also declare jumps lost and re-acquire lost
+templates, step 2 may fit the held points only, and the monitor may hold (u = 0 at k) or stop
+(u = 0 from k on) the arm.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ from avs_cli.core.controller import (
     limit_command,
 )
 from avs_cli.core.estimator import EstimatorConfig, EstimatorState, initial_estimator, update
+from avs_cli.core import monitor as mon
+from avs_cli.core import recovery as rec
 from avs_cli.core.features import AFFINE_DESIRED, AffineModel, FeatureConfig, affine_model, feature_origin, fit_affine
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import ServoError
@@ -49,6 +57,8 @@ class ServoParams:
     estimator_x: EstimatorConfig = field(default_factory=EstimatorConfig)
     features: FeatureConfig = field(default_factory=FeatureConfig)
     tracker: trk.TrackerConfig = field(default_factory=trk.TrackerConfig)
+    recovery: rec.RecoveryConfig = field(default_factory=rec.RecoveryConfig)
+    monitor: mon.MonitorConfig = field(default_factory=mon.MonitorConfig)
     joint_unit: JointUnit = "deg"
     initial_points: np.ndarray | None = None
     points_desired: np.ndarray | None = None
@@ -72,6 +82,9 @@ class ServoState:
     x_prev: np.ndarray | None = None
     x_a_prev: np.ndarray | None = None
     u_applied_prev: np.ndarray | None = None
+    monitor: mon.MonitorState = field(default_factory=mon.MonitorState)
+    #: (P,) the templates lost at k-1 (None before the first tick)
+    lost_prev: np.ndarray | None = None
 
 
 def initial_state(image: np.ndarray, params: ServoParams) -> ServoState:
@@ -93,7 +106,7 @@ def initial_state(image: np.ndarray, params: ServoParams) -> ServoState:
             f"{len(points0)} tracked points give m = {2 * len(points0)} coordinates, "
             f"but J_x0 has {m} rows"
         )
-    tracker_state = trk.register(image, points0, params.tracker)
+    tracker_state = rec.with_wide_tiles(trk.register(image, points0, params.tracker), params.recovery)
     if params.points_desired is not None:
         desired = np.asarray(params.points_desired, float)
     else:
@@ -135,12 +148,17 @@ class Tracked:
     points: np.ndarray
     scores: np.ndarray
     lost: np.ndarray
+    #: (P,) uint8 ``recovery.TRACK_*`` codes: held, lost by score, lost by a jump, re-acquired
+    status: np.ndarray | None = None
 
 
 def track_image(tracker_state: trk.TrackerState, image: np.ndarray, params: ServoParams) -> Tracked:
-    """Step 1 of the tick: the templates located in image I(k)."""
-    new_state, points, scores, lost = trk.track(tracker_state, image, params.tracker)
-    return Tracked(tracker=new_state, points=points, scores=scores, lost=lost)
+    """Step 1 of the tick: the templates located in image I(k) (and checked, re-acquired:
+    :func:`~avs_cli.core.recovery.track_checked`)."""
+    new_state, points, scores, lost, status = rec.track_checked(
+        tracker_state, image, params.tracker, params.recovery
+    )
+    return Tracked(tracker=new_state, points=points, scores=scores, lost=lost, status=status)
 
 
 def servo_step(
@@ -167,24 +185,59 @@ def servo_update(
 ) -> tuple[ServoState, ServoStep]:
     """Steps 2-4 of the tick, from the tracker's output: features, eq. (4), the control law."""
     tracker_state, points, scores, lost = tracked.tracker, tracked.points, tracked.scores, tracked.lost
+    status = tracked.status
+    if status is None:
+        status = np.where(lost, rec.TRACK_LOST_SCORE, rec.TRACK_HELD).astype(np.uint8)
     x = points.reshape(-1)
     x_d = state.points_desired.reshape(-1)
-    fit = fit_affine(points, state.affine, params.features)
+    held = ~np.asarray(lost, bool)
+    recovering = params.recovery.tracks or params.recovery.masked_features
+    if recovering and state.lost_prev is not None:
+        # lost at k-1, held at k: found again (by the normal search when it lies within reach)
+        status = np.where(state.lost_prev & held & (status == rec.TRACK_HELD), rec.TRACK_REACQUIRED, status)
+        status = status.astype(np.uint8)
+    if params.recovery.masked_features:
+        fit, points_ctrl, points_used = rec.fit_held(points, held, state.affine, params.features)
+    else:
+        fit, points_ctrl, points_used = fit_affine(points, state.affine, params.features), points, len(points)
     x_a = fit.x_a if (fit.valid or state.x_a_prev is None) else state.x_a_prev
+    trusted = fit.valid and points_used >= rec.MIN_AFFINE_POINTS
+    residual = (state.points_desired - points_ctrl)[held]
+    error_rms = float(np.sqrt(np.mean(residual**2) * 2.0)) if residual.size else 0.0
+    verdict = mon.before_control(state.monitor, params.monitor, state.step, trusted, error_rms)
 
     est_a, est_x = state.est_a, state.est_x
-    skipped = False
+    skipped, skip_reason = False, ""
     if state.x_prev is not None:
         u_prev = state.u_applied_prev if applied_prev is None else np.asarray(applied_prev, float)
-        skipped = bool(np.any(lost)) or not fit.valid
+        if verdict.state.stopped:
+            skip_reason = "stopped"
+        elif not fit.valid:
+            skip_reason = "degenerate"
+        elif bool(np.any(lost)):
+            skip_reason = "lost"
+        elif bool(np.any(status == rec.TRACK_REACQUIRED)):
+            skip_reason = "reacquired"
+        skipped = skip_reason != ""
         if not skipped:
             est_a = update(est_a, x_a - state.x_a_prev, u_prev, params.estimator_a)
             est_x = update(est_x, x - state.x_prev, u_prev, params.estimator_x)
 
     e_a = AFFINE_DESIRED - x_a
-    e_x = x_d - x
-    u = _control(params, est_a.J_hat, est_x.J_hat, e_a, e_x, x, x_d)
-    u_applied, _ = limit_command(u, params.controller.rate_limit, params.controller.limit_mode)
+    x_ctrl = points_ctrl.reshape(-1)
+    e_x = x_d - x_ctrl
+    u = _control(params, est_a.J_hat, est_x.J_hat, e_a, e_x, x_ctrl, x_d)
+    u_applied, clipped = limit_command(u, params.controller.rate_limit, params.controller.limit_mode)
+    monitor_state = verdict.state
+    if not verdict.hold:
+        after = mon.after_control(monitor_state, params.monitor, state.step, u, clipped,
+                                  (est_a.J_hat, est_x.J_hat))
+        monitor_state, hold = after.state, after.hold
+    else:
+        hold = True
+    if hold:  # u = 0: the arm keeps its motor targets (a hold, or the safe stop)
+        u = np.zeros_like(u)
+        u_applied = np.zeros_like(u_applied)
 
     record = ServoStep(
         step=state.step,
@@ -200,6 +253,10 @@ def servo_update(
         tracker_scores=scores,
         tracker_lost=lost,
         estimator_skipped=skipped,
+        tracker_status=status,
+        points_used=points_used,
+        skip_reason=skip_reason,
+        safe_stop_reason=monitor_state.stop_reason,
     )
     new_state = replace(
         state,
@@ -210,5 +267,7 @@ def servo_update(
         x_prev=x,
         x_a_prev=x_a,
         u_applied_prev=u_applied,
+        monitor=monitor_state,
+        lost_prev=~held,
     )
     return new_state, record

@@ -46,7 +46,7 @@ first image returns the registered points exactly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -117,6 +117,12 @@ class TrackerState:
     positions: np.ndarray
     offsets: np.ndarray
     tiles: np.ndarray = field(repr=False)
+    #: (P, n_wide, T²) uint8 or None: the tiles of the widened re-acquisition search
+    #: (:mod:`avs_cli.core.recovery`), built once when it is switched on
+    wide_tiles: np.ndarray | None = field(default=None, repr=False)
+    #: (P, 2) float [px]: the points the templates were registered at (re-acquisition predicts
+    #: a lost template from how the held ones moved since)
+    reference: np.ndarray | None = None
 
 
 def _check_image(image: np.ndarray) -> np.ndarray:
@@ -196,6 +202,7 @@ def register(image: np.ndarray, points: np.ndarray, config: TrackerConfig) -> Tr
         positions=points.copy(),
         offsets=points - centres,
         tiles=tiles,
+        reference=points.copy(),
     )
 
 
@@ -316,10 +323,5 @@ def track(
             # bit-identical to those of earlier runs (floats are not associative)
             match = np.array([col_lo + col + sub_col, row_lo + row + sub_row])
             points[i] = match + state.offsets[i]
-    new_state = TrackerState(
-        templates=state.templates,
-        positions=points.copy(),
-        offsets=state.offsets,
-        tiles=state.tiles,
-    )
+    new_state = replace(state, positions=points.copy())
     return new_state, points, scores, lost

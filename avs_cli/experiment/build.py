@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from avs_cli.core.controller import ControllerConfig
+from avs_cli.core.monitor import MonitorConfig
+from avs_cli.core.recovery import RecoveryConfig
 from avs_cli.core.estimator import EstimatorConfig
 from avs_cli.core.features import FeatureConfig
 from avs_cli.core.step import ServoParams
 from avs_cli.core.tracker import TrackerConfig
 from avs_cli.experiment.scenario import (
+    PA10_JOINT_NAMES,
     ControllerModel,
     EstimatorModel,
     FeaturesModel,
@@ -17,7 +22,9 @@ from avs_cli.experiment.scenario import (
     TrackerModel,
     UnitsModel,
 )
+from avs_cli.sim import faults as sim_faults
 from avs_cli.sim.config import ArmConfig, CameraConfig, Motion, SimConfig, TargetConfig
+from avs_cli.sim.faults import FaultInjector
 
 
 def sim_config(s: Scenario) -> SimConfig:
@@ -63,9 +70,65 @@ def _rho(value: float | list[float]) -> float | tuple[float, ...]:
 
 
 def servo_params(s: Scenario) -> ServoParams:
-    return servo_params_from(
+    params = servo_params_from(
         s.controller, s.estimator, s.tracker, s.features, s.units, s.K_a_matrix(), s.K_x_matrix()
     )
+    return replace(params, recovery=recovery_config(s), monitor=monitor_config(s))
+
+
+def recovery_config(s: Scenario) -> RecoveryConfig:
+    r = s.recovery
+    return RecoveryConfig(
+        consistency_px=r.consistency_px,
+        reacquire_search_px=r.reacquire_search_px,
+        masked_features=r.masked_features,
+    )
+
+
+def monitor_config(s: Scenario) -> MonitorConfig:
+    m = s.recovery.monitor
+    return MonitorConfig(
+        enabled=m.enabled,
+        no_points_ticks=m.no_points_ticks,
+        error_growth=m.error_growth,
+        error_window_ticks=m.error_window_ticks,
+        error_floor_px=m.error_floor_px,
+        clipped_streak_ticks=m.clipped_streak_ticks,
+        max_condition=m.max_condition,
+    )
+
+
+def fault_injector(s: Scenario) -> FaultInjector | None:
+    """The scenario's fault layer (None without faults: the loop then draws and does exactly
+    what it did before faults existed). Times in seconds, actuator offsets in rad per tick."""
+    if not s.faults:
+        return None
+    rad = joint_unit_in_rad(s.units.joint)
+    controlled = [n for n in PA10_JOINT_NAMES if n != s.arm.locked_joint]
+    plate_grey = int(round(TargetConfig().plate_grey * 255))
+    out: list[sim_faults.Fault] = []
+    for f in s.faults:
+        start, end = f.window(s.duration_s)
+        w = sim_faults.Window(start, end)
+        if f.kind == "occlusion":
+            region = None if f.region_px is None else tuple(int(v) for v in f.region_px)
+            out.append(sim_faults.Occlusion(w, tuple(f.markers or ()), region,
+                                            plate_grey if f.grey is None else f.grey, f.cover_scale))
+        elif f.kind == "noise":
+            out.append(sim_faults.Noise(w, f.model, f.std, f.rate))
+        elif f.kind == "lighting":
+            out.append(sim_faults.Lighting(w, f.gain, f.offset, f.ramp_s))
+        elif f.kind == "blur":
+            out.append(sim_faults.Blur(w, f.length_px, f.angle_deg))
+        elif f.kind == "drop_frames":
+            out.append(sim_faults.DropFrames(w, f.rate))
+        elif f.kind == "latency":
+            out.append(sim_faults.Latency(w, f.frames))
+        elif f.kind == "camera_bump":
+            out.append(sim_faults.CameraBump(w, sim_faults.bump_transform(f.translation_m, f.rotation_deg)))
+        else:
+            out.append(sim_faults.Actuator(w, controlled.index(f.joint), f.stuck, f.gain, f.offset * rad))
+    return sim_faults.FaultInjector(tuple(out), s.seed, s.period_s)
 
 
 def servo_params_from(

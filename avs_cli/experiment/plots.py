@@ -18,9 +18,19 @@ from avs_cli.experiment.trace import Trace
 PHASE_COLOURS = ("#dde8f6", "#f6e6d8", "#e2f2dc", "#efdff2", "#f2f0d6", "#dff2f1")
 
 
+#: injected faults (scenario ``faults:``): hatched red windows, a camera bump a dashed line
+FAULT_COLOUR = "#d62728"
+
+
 def _shade(ax, scenario: Scenario) -> None:
     for i, ph in enumerate(p for p in phases(scenario) if p.motion is not None):
         ax.axvspan(ph.motion.start_s, ph.motion.end_s, color=PHASE_COLOURS[i % len(PHASE_COLOURS)], lw=0)
+    for f in scenario.faults:
+        start, end = f.window(scenario.duration_s)
+        if f.kind == "camera_bump":
+            ax.axvline(start, color=FAULT_COLOUR, lw=0.8, ls="--")
+        else:
+            ax.axvspan(start, end, facecolor="none", edgecolor=FAULT_COLOUR, hatch="//", alpha=0.35, lw=0)
 
 
 def _tolerance(scenario: Scenario, feature: int) -> float:
@@ -80,7 +90,7 @@ def points_figure(trace: Trace, scenario: Scenario, path: Path, title: str | Non
     for j in range(trace.point_error_px.shape[1]):
         ax.plot(trace.t_s, trace.point_error_px[:, j], lw=1.0, label=f"point {j + 1}")
     ax.axhline(scenario.tolerances.points_px, color="k", lw=0.6, ls="--", label='"back" tolerance')
-    ax.set_xlabel("time [s] (shaded: target motions)")
+    ax.set_xlabel("time [s] (shaded: target motions; hatched red: faults)")
     ax.set_ylabel(r"$\|x_i - x_{id}\|$ [px]")
     ax.set_yscale("symlog", linthresh=1.0)
     peak = float(trace.point_error_px.max()) if trace.point_error_px.size else 1.0

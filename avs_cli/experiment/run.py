@@ -22,6 +22,7 @@ import numpy as np
 from avs_cli import __version__
 from avs_cli.core.step import initial_state, servo_step, servo_update, track_image
 from avs_cli.experiment import build
+from avs_cli.experiment.fault_metrics import fault_summary
 from avs_cli.experiment.metrics import summarize
 from avs_cli.experiment.plots import affine_figure, points_figure
 from avs_cli.experiment.scenario import Scenario, resolved_yaml
@@ -30,8 +31,9 @@ from avs_cli.experiment.scene import link_transforms, log_scene
 from avs_cli.experiment.truth import truth_step
 from avs_cli.logio.sinks import log_path as format_log_path
 from avs_cli.logio.sinks import open_sink
-from avs_cli.logio.records import JointState, Tick
+from avs_cli.logio.records import FaultState, JointState, Tick
 from avs_cli.logio.safe_io import atomic_path, create_run_folder, write_atomic
+from avs_cli.sim.faults import FaultInjector, Injected
 from avs_cli.sim.world import World
 
 #: a command this large (in joint units per tick) means the loop has diverged
@@ -105,6 +107,30 @@ def _observe(world: World, rng: np.random.Generator, noise_std: float) -> np.nda
     return image
 
 
+def _observe_faulted(
+    world: World, rng: np.random.Generator, noise_std: float, injector: FaultInjector | None, k: int
+) -> tuple[np.ndarray, Injected | None]:
+    """The image of tick k through the fault layer (none: the plain camera, nothing else drawn)."""
+    if injector is None:
+        return _observe(world, rng, noise_std), None
+    return injector.observe(k, world, lambda: _observe(world, rng, noise_std))
+
+
+def _fault_state(injector: FaultInjector | None, injected: Injected | None, t_s: float) -> FaultState | None:
+    """The log's /faults/active record of one tick (the actuator faults acting on its command too)."""
+    if injector is None or injected is None:
+        return None
+    actuators = injector.actuator_active(t_s)
+    return FaultState(
+        step=injected.step,
+        active=injected.active + tuple(actuators),
+        level=injected.level + (1.0,) * len(actuators),
+        image_age_ticks=injected.image_age_ticks,
+        frame_repeated=injected.frame_repeated,
+        occluded_markers=injected.occluded_markers,
+    )
+
+
 def run_scenario(
     scenario: Scenario,
     out_dir: Path,
@@ -159,7 +185,8 @@ def _run_in(
         scenario.log.format, log_path, metadata, scenario.log.storage, log_scene(world, scenario)
     ) as sink:
         controlled = world.controlled_joints
-        image = _observe(world, rng, scenario.camera.noise_std)
+        injector = build.fault_injector(scenario)
+        image, injected = _observe_faulted(world, rng, scenario.camera.noise_std, injector, 0)
         state = initial_state(image, params)
         try:
             for k in range(n_ticks):
@@ -188,6 +215,7 @@ def _run_in(
                     joint_unit=scenario.units.joint,
                     angle_unit=scenario.units.angle,
                     transforms=link_transforms(world),
+                    faults=_fault_state(injector, injected, k * scenario.period_s),
                 )
                 t2 = clock()
                 sink.write(tick)
@@ -198,11 +226,14 @@ def _run_in(
                     outcome = f"diverged at t = {k * scenario.period_s:.2f} s (command {np.max(np.abs(u)):.3g})"
                     break
                 # the simulation clips motor targets at the joint limits: counted with this tick
-                sim_clipped = bool(np.any(world.command(u * rad_per_unit)))
+                u_rad = u * rad_per_unit
+                if injector is not None:  # actuator faults act on what the motors get
+                    u_rad, _ = injector.command(k * scenario.period_s, u_rad)
+                sim_clipped = bool(np.any(world.command(u_rad)))
                 trace.add(tick, clipped_by_sim=sim_clipped)
                 world.advance()
                 t4 = clock()
-                image = _observe(world, rng, scenario.camera.noise_std)
+                image, injected = _observe_faulted(world, rng, scenario.camera.noise_std, injector, k + 1)
                 t5 = clock()
                 if timer is not None:
                     timer.add("servo", t1 - t0)
@@ -217,6 +248,8 @@ def _run_in(
 
     built = trace.build()
     summary = summarize(built, scenario, outcome) if len(trace) else {"outcome": outcome}
+    if len(trace):
+        summary.update(fault_summary(built, scenario, outcome))
     write_atomic(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     if figures and len(trace):
         for name, figure in (("affine.png", affine_figure), ("points.png", points_figure)):

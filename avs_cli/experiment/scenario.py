@@ -17,6 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from avs_cli.errors import ScenarioError
+from avs_cli.experiment.fault_models import FaultModel, RecoveryModel, check_faults
 
 Matrix = list[list[float]]
 AXIS_NAMES: dict[str, tuple[float, float, float]] = {
@@ -197,6 +198,10 @@ class Scenario(StrictModel):
     controller: ControllerModel
     tolerances: ToleranceModel = Field(default_factory=ToleranceModel)
     log: LogModel = Field(default_factory=LogModel)
+    #: what goes wrong in the camera and the plant (avs_cli.experiment.fault_models)
+    faults: list[FaultModel] = Field(default_factory=list)
+    #: what the pipeline does about a view that goes wrong (each part switchable off)
+    recovery: RecoveryModel = Field(default_factory=RecoveryModel)
 
     @property
     def n_joints(self) -> int:
@@ -217,6 +222,7 @@ class Scenario(StrictModel):
                 )
         if self.n_ticks < 2:
             raise ValueError(f"duration_s = {self.duration_s} is less than two periods")
+        check_faults(self.faults, self.duration_s, self.tracker.n_markers, self.arm.locked_joint)
         return self
 
     # ---- conversions at the edge -------------------------------------------------------

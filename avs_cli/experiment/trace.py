@@ -19,6 +19,8 @@ class TraceBuilder:
 
     start_ns: int | None = None
     _rows: dict[str, list] = field(default_factory=lambda: {k: [] for k in Trace.FIELDS})
+    #: per tick, the faults active (``/faults/active``'s ``active``; empty without faults)
+    _faults: list[tuple[str, ...]] = field(default_factory=list)
 
     def add(self, tick: Tick, clipped_by_sim: bool = False) -> None:
         s = tick.servo
@@ -37,10 +39,14 @@ class TraceBuilder:
         r["J_x_err"].append(float(np.linalg.norm(s.J_x_hat - tick.truth.J_x_true)))
         r["J_a_norm"].append(float(np.linalg.norm(s.J_a_hat)))
         r["J_x_norm"].append(float(np.linalg.norm(s.J_x_hat)))
+        r["status"].append(np.asarray(s.tracker_status, np.uint8))
+        r["stopped"].append(s.safe_stop_reason != "")
+        r["stop_reason"].append(s.safe_stop_reason)
+        self._faults.append(tuple(tick.faults.active) if tick.faults is not None else ())
 
     def build(self) -> "Trace":
         arrays = {k: np.asarray(v) for k, v in self._rows.items()}
-        return Trace(**arrays)
+        return Trace(**arrays, faults=tuple(self._faults))
 
     def __len__(self) -> int:
         return len(self._rows["t_s"])
@@ -54,7 +60,7 @@ class Trace:
 
     FIELDS = (
         "t_s", "affine", "point_error_px", "command", "command_applied", "clipped", "lost",
-        "scores", "J_a_err", "J_x_err", "J_a_norm", "J_x_norm",
+        "scores", "J_a_err", "J_x_err", "J_a_norm", "J_x_norm", "status", "stopped", "stop_reason",
     )
 
     t_s: np.ndarray
@@ -69,6 +75,13 @@ class Trace:
     J_x_err: np.ndarray
     J_a_norm: np.ndarray
     J_x_norm: np.ndarray
+    #: (K, P) uint8 tracker status codes (avs_cli.core.recovery.TRACK_*; (K, 0) if not logged)
+    status: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.uint8))
+    #: (K,) the monitor had stopped the arm; (K,) its reason ("" while running)
+    stopped: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    stop_reason: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
+    #: per tick, the faults active there (empty tuples without faults)
+    faults: tuple[tuple[str, ...], ...] = ()
 
     @property
     def affine_error(self) -> np.ndarray:

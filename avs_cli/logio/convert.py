@@ -66,6 +66,8 @@ TOPIC_MARKERS_TEMPLATES: Final = "/camera/image/markers/templates"
 TOPIC_ANNOTATIONS: Final = "/camera/image/annotations"
 TOPIC_SERVO_STEP: Final = "/avs/step"
 TOPIC_TRUTH_STEP: Final = "/truth/step"
+#: What the fault layer injected at a tick; written only by runs whose scenario has faults.
+TOPIC_FAULTS: Final = "/faults/active"
 
 #: Message type per topic, in the order a tick's messages are written (/truth/step last of
 #: the tick topics: a reader has the whole tick when it arrives).
@@ -395,7 +397,24 @@ def tick_messages(
         (TOPIC_SERVO_STEP, msgs.SERVO_STEP_TYPE, step_msg),
         (TOPIC_TRUTH_STEP, msgs.TRUTH_STEP_TYPE, truth_msg),
     ]
+    if tick.faults is not None:
+        out.append((TOPIC_FAULTS, msgs.FAULT_STATE_TYPE, fault_state_message(tick, store, seq)))
     return out
+
+
+def fault_state_message(tick: Tick, store: Typestore, seq: int | None = None) -> object:
+    """The avs_msgs/msg/FaultState message object of ``tick.faults``."""
+    faults = tick.faults
+    assert faults is not None
+    return store.types[msgs.FAULT_STATE_TYPE](
+        header=_header(store, tick.stamp_ns, CAMERA_FRAME, seq),
+        step=faults.step,
+        active=list(faults.active),
+        level=_flat(np.asarray(faults.level, float)),
+        image_age_ticks=int(faults.image_age_ticks),
+        frame_repeated=bool(faults.frame_repeated),
+        occluded_markers=_flat(np.asarray(faults.occluded_markers, np.uint32), np.uint32),
+    )
 
 
 def camera_info_message(
@@ -610,6 +629,10 @@ def servo_step_message(tick: Tick, store: Typestore, seq: int | None = None) -> 
         tracker_scores=_flat(servo.tracker_scores),
         tracker_lost=_flat(servo.tracker_lost, np.bool_),
         estimator_skipped=bool(servo.estimator_skipped),
+        tracker_status=_flat(servo.tracker_status, np.uint8),
+        points_used=int(servo.points_used),
+        skip_reason=servo.skip_reason,
+        safe_stop_reason=servo.safe_stop_reason,
     )
     return step_msg
 
@@ -707,4 +730,8 @@ def servo_step_from_message(message: Any) -> ServoStep:
         tracker_scores=s.tracker_scores,
         tracker_lost=s.tracker_lost,
         estimator_skipped=bool(s.estimator_skipped),
+        tracker_status=s.tracker_status,
+        points_used=int(s.points_used),
+        skip_reason=str(s.skip_reason),
+        safe_stop_reason=str(s.safe_stop_reason),
     )

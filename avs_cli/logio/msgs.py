@@ -346,6 +346,22 @@ float64[] command_applied   # u(k) after limits, sent to the robot, n [joint_uni
 float64[] tracker_scores    # per template: mean abs. difference at the best match, P [grey levels]
 bool[] tracker_lost         # per template: the tracker lost it at k, P
 bool estimator_skipped      # the estimator skipped the update at k
+uint8[] tracker_status      # per template: 0 held, 1 lost by score, 2 lost by a jump, 3 re-acquired at k, P
+uint32 points_used          # points the affine fit used at k [1]
+string skip_reason          # why the estimator skipped: "", lost, reacquired, degenerate, stopped
+string safe_stop_reason     # "" while running; the monitor's stop reason from the stop on
+"""
+
+FAULT_STATE_TYPE: Final = "avs_msgs/msg/FaultState"
+FAULT_STATE_MSG: Final = """\
+# The faults injected into the camera and the plant at tick k (the servo never sees this).
+std_msgs/Header header      # stamp: simulated time of tick k; frame_id: camera
+uint32 step                 # tick index k [1]
+string[] active             # the faults active at k, as kind[i] (i: index in the scenario's faults)
+float64[] level             # per active fault: its strength at k, 0..1 (a lighting ramp; else 1)
+uint32 image_age_ticks      # how old the image the servo saw at k is (latency, repeated frames) [ticks]
+bool frame_repeated         # the camera repeated its previous frame at k (a dropped frame)
+uint32[] occluded_markers   # markers drawn over at k (0-based, top-left clockwise)
 """
 
 TRUTH_STEP_TYPE: Final = "avs_msgs/msg/TruthStep"
@@ -405,6 +421,7 @@ FOXGLOVE_IMAGE_ANNOTATIONS_SCHEMA: Final = _schema(
 )
 SERVO_STEP_SCHEMA: Final = _schema(SERVO_STEP_MSG, *_HEADER_DEPS)
 TRUTH_STEP_SCHEMA: Final = _schema(TRUTH_STEP_MSG, *_HEADER_DEPS)
+FAULT_STATE_SCHEMA: Final = _schema(FAULT_STATE_MSG, *_HEADER_DEPS)
 
 #: Full embedded schema text per message type, for every type an avs log uses.
 SCHEMAS: Final[dict[str, str]] = {
@@ -417,6 +434,7 @@ SCHEMAS: Final[dict[str, str]] = {
     FOXGLOVE_IMAGE_ANNOTATIONS_TYPE: FOXGLOVE_IMAGE_ANNOTATIONS_SCHEMA,
     SERVO_STEP_TYPE: SERVO_STEP_SCHEMA,
     TRUTH_STEP_TYPE: TRUTH_STEP_SCHEMA,
+    FAULT_STATE_TYPE: FAULT_STATE_SCHEMA,
 }
 
 #: foxglove_msgs (Foxglove's published ROS 2 definitions), in dependency order: not in the ROS
@@ -434,4 +452,5 @@ FOXGLOVE_MSGS: Final[dict[str, str]] = {
 OWN_MSGS: Final[dict[str, str]] = {
     SERVO_STEP_TYPE: SERVO_STEP_MSG,
     TRUTH_STEP_TYPE: TRUTH_STEP_MSG,
+    FAULT_STATE_TYPE: FAULT_STATE_MSG,
 }

@@ -72,6 +72,24 @@ class Scene:
 
 
 @dataclass(frozen=True, eq=False)
+class FaultState:
+    """What the fault layer injected at tick k (``/faults/active``; the servo never sees it).
+
+    ``active``: the faults active at k as ``kind[i]``, i their index in the scenario's list;
+    ``level`` (len(active),): each one's strength at k in [0, 1] (a lighting ramp; else 1);
+    ``image_age_ticks``: how many ticks old the image the servo saw is; ``frame_repeated``:
+    the camera repeated its previous frame; ``occluded_markers``: markers drawn over.
+    """
+
+    step: int
+    active: tuple[str, ...] = ()
+    level: tuple[float, ...] = ()
+    image_age_ticks: int = 0
+    frame_repeated: bool = False
+    occluded_markers: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
 class Tick:
     """Everything logged at one control tick."""
 
@@ -89,5 +107,7 @@ class Tick:
     controlled_joints: tuple[str, ...]
     joint_unit: str
     angle_unit: str
+    #: the faults injected at this tick (None: the scenario has none, no /faults/active)
+    faults: FaultState | None = None
     #: the arm's link transforms at k (parent link → child link, base first), for /tf
     transforms: tuple[FrameTransform, ...] = field(default=())

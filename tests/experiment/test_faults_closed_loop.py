@@ -1,0 +1,190 @@
+"""Faults in the closed loop (short 160 px scenarios): injected, logged, detected, survived or
+stopped safely, and what the scenario refuses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from testkit import PAPER, SHORT
+
+from avs_cli.core.recovery import TRACK_REACQUIRED
+from avs_cli.errors import ScenarioError
+from avs_cli.experiment.reprocess import STEP_FIELDS, reprocess
+from avs_cli.experiment.run import run_scenario
+from avs_cli.experiment.scenario import load_scenario
+from avs_cli.logio.reader import read_ticks
+
+#: 4 s at 160 px: a 0.05 m move right over 0.5-2.5 s, the paper's numbers otherwise
+BASE = [o for o in SHORT if not o.startswith(("duration_s", "target.motions"))] + [
+    "duration_s=4.0",
+    "target.motions=[{kind: translate, axis: right, amount: 0.05, start_s: 0.5, end_s: 2.5}]",
+]
+CASES = {
+    "marker": "[{kind: occlusion, markers: [1], start_s: 1.0, end_s: 1.5}]",
+    "blackout": "[{kind: occlusion, region_px: [0, 0, 160, 160], start_s: 1.0, end_s: 1.3}]",
+    "long_blackout": "[{kind: occlusion, region_px: [0, 0, 160, 160], start_s: 1.0, end_s: 3.9}]",
+    "noise": "[{kind: noise, model: gaussian, std: 4.0}]",
+    "salt_pepper": "[{kind: noise, model: salt_pepper, rate: 0.01, start_s: 1.0, end_s: 2.0}]",
+    "lighting": "[{kind: lighting, gain: 1.0, offset: 90.0, start_s: 1.0, end_s: 1.6, ramp_s: 0.1}]",
+    "blur": "[{kind: blur, length_px: 5, angle_deg: 0.0, start_s: 1.0, end_s: 2.0}]",
+    "drop": "[{kind: drop_frames, rate: 0.3}]",
+    "latency": "[{kind: latency, frames: 2}]",
+    "bump": "[{kind: camera_bump, translation_m: [0.003, 0.0, 0.0], rotation_deg: [0.0, 0.3, 0.0], at_s: 1.0}]",
+    "stuck": "[{kind: actuator, joint: E2, stuck: true, start_s: 1.0, end_s: 2.0}]",
+}
+PERIOD_S = 0.033
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    cache = {}
+
+    def run(name: str, *extra: str):
+        key = (name, extra)
+        if key not in cache:
+            scenario = load_scenario(PAPER, [*BASE, f"faults={CASES[name]}", *extra])
+            out = tmp_path_factory.mktemp(name)
+            cache[key] = run_scenario(scenario, out / "run", figures=False, stop_on_signals=False)
+        return cache[key]
+
+    return run
+
+
+def ticks(result):
+    return list(read_ticks(result.log_path))
+
+
+def test_a_hidden_marker_is_detected_at_once_held_by_three_points_and_re_acquired(runs):
+    result = runs("marker")
+    s = result.summary
+    item = s["faults"]["items"][0]
+    assert item["detection_ticks"] <= 1 and item["reacquire_ticks"] <= 3
+    assert s["recovery"]["reacquisitions"] >= 1 and not s["safe_stop"]["stopped"]
+    steps = [t.servo for t in ticks(result)]
+    during = [st for st in steps if 1.05 <= st.step * PERIOD_S < 1.5]
+    assert all(st.points_used == 3 and st.skip_reason == "lost" for st in during)
+    assert all(np.any(st.command_applied != 0.0) for st in during)  # three points still steer
+    assert any(st.tracker_status[1] == TRACK_REACQUIRED for st in steps)
+    assert s["robustness"]["verdict"] in ("recovered", "tracked") or not s["robustness"]["back_at_end"]
+
+
+def test_every_fault_tick_is_on_its_own_topic_with_what_was_injected(runs):
+    result = runs("marker")
+    with open(result.log_path, "rb") as f:
+        reader = make_reader(f)
+        channels = {c.topic: c for c in reader.get_summary().channels.values()}
+        schemas = reader.get_summary().schemas
+    assert schemas[channels["/faults/active"].schema_id].name == "avs_msgs/msg/FaultState"
+    logged = [t.faults for t in ticks(result)]
+    assert all(f is None for f in logged)  # the reader rebuilds ticks from the tick topics only
+    from avs_cli.logio.convert import deserialize
+
+    with open(result.log_path, "rb") as f:
+        active = [deserialize(m.data, "avs_msgs/msg/FaultState")
+                  for _, c, m in make_reader(f).iter_messages(topics=["/faults/active"])]
+    assert len(active) == 121
+    on = [m.step for m in active if list(m.active) == ["occlusion[0]"]]
+    assert on[0] == 31 and on[-1] == 45 and all(list(m.occluded_markers) == [1] for m in active if m.step in on)
+
+
+def test_a_brief_blackout_holds_the_arm_and_the_loop_resumes(runs):
+    result = runs("blackout")
+    steps = [t.servo for t in ticks(result)]
+    dark = [st for st in steps if 1.05 <= st.step * PERIOD_S < 1.3]
+    assert dark and all(np.all(st.command_applied == 0.0) for st in dark)
+    assert not result.summary["safe_stop"]["stopped"]
+    assert all(not st.tracker_lost.any() for st in steps[-10:])
+
+
+def test_a_long_blackout_stops_the_arm_safely_with_its_reason(runs):
+    result = runs("long_blackout")
+    stop = result.summary["safe_stop"]
+    assert stop["stopped"] and stop["reason"] == "no_points"
+    assert stop["t_s"] == pytest.approx(1.0 + 60 * PERIOD_S, abs=2 * PERIOD_S)
+    steps = [t.servo for t in ticks(result)]
+    after = [st for st in steps if st.step * PERIOD_S >= stop["t_s"]]
+    assert all(np.all(st.command_applied == 0.0) and st.safe_stop_reason == "no_points" for st in after)
+    assert result.summary["robustness"]["verdict"] == "stopped"
+
+
+def test_without_the_monitor_the_same_blackout_is_not_stopped(runs):
+    result = runs("long_blackout", "recovery.monitor.enabled=false")
+    assert not result.summary["safe_stop"]["stopped"]
+
+
+@pytest.mark.parametrize("name", ["noise", "salt_pepper", "blur", "drop", "latency", "bump", "stuck"])
+def test_the_loop_survives_the_fault_with_finite_commands_and_no_stop(runs, name):
+    s = runs(name).summary
+    assert s["outcome"] == "completed" and s["recovery"]["nonfinite_commands"] == 0
+    assert not s["safe_stop"]["stopped"] and s["faults"]["count"] == 1
+
+
+def test_a_lighting_change_is_detected_by_score_and_the_templates_come_back(runs):
+    s = runs("lighting").summary
+    assert s["recovery"]["lost_score_ticks"] > 0 and s["faults"]["items"][0]["detection_ticks"] <= 4
+    assert s["faults"]["items"][0]["reacquire_ticks"] is not None
+    assert s["recovery"]["nonfinite_commands"] == 0
+
+
+def test_dropped_frames_and_latency_say_how_old_the_image_was(runs):
+    from avs_cli.logio.convert import deserialize
+
+    def ages(result):
+        with open(result.log_path, "rb") as f:
+            return [deserialize(m.data, "avs_msgs/msg/FaultState")
+                    for _, _, m in make_reader(f).iter_messages(topics=["/faults/active"])]
+
+    drop = ages(runs("drop"))
+    repeated = [m for m in drop if m.frame_repeated]
+    assert 0.15 < len(repeated) / len(drop) < 0.45 and all(m.image_age_ticks >= 1 for m in repeated)
+    assert {m.image_age_ticks for m in ages(runs("latency"))[2:]} == {2}
+
+
+def test_a_stuck_joint_does_not_move_while_stuck(runs):
+    result = runs("stuck")
+    e2 = [t.joints.position_rad[4] for t in ticks(result) if 1.1 <= t.servo.step * PERIOD_S < 2.0]
+    assert np.ptp(e2) < 1e-4
+
+
+def test_a_fault_run_re_runs_offline_bit_for_bit(runs, tmp_path):
+    result = runs("marker")
+    rerun = reprocess(result.log_path, out_dir=tmp_path / "rp", figure=False)
+    recorded = [t.servo for t in ticks(result)]
+    for rec, new in zip(recorded, rerun.steps, strict=True):
+        for name in STEP_FIELDS:
+            a, b = getattr(rec, name), getattr(new, name)
+            if isinstance(a, np.ndarray):
+                assert np.asarray(b, a.dtype).tobytes() == a.tobytes(), (rec.step, name)
+            else:
+                assert a == b, (rec.step, name)
+
+
+def test_a_scenario_without_faults_has_no_fault_topic_and_draws_nothing_new(tmp_path):
+    scenario = load_scenario(PAPER, BASE)
+    result = run_scenario(scenario, tmp_path / "r", figures=False, stop_on_signals=False)
+    with open(result.log_path, "rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert "/faults/active" not in topics and "safe_stop" in result.summary
+
+
+@pytest.mark.parametrize(
+    "fault, message",
+    [
+        ("[{kind: smoke}]", "faults[0]"),
+        ("[{kind: occlusion, markers: [1], start_s: 2.0, end_s: 1.0}]", "end_s (1.0) must be after start_s"),
+        ("[{kind: occlusion, markers: [7]}]", "marker 7 does not exist"),
+        ("[{kind: occlusion}]", "exactly one of markers"),
+        ("[{kind: noise, model: gaussian}]", "std > 0"),
+        ("[{kind: noise, std: .nan}]", "must be a finite number"),
+        ("[{kind: actuator, joint: S3, stuck: true}]", "S3 is the locked joint"),
+        ("[{kind: actuator, joint: E2}]", "needs stuck: true"),
+        ("[{kind: latency, frames: 2, start_s: 1.0, end_s: 9.0}]", "not inside the run"),
+        ("[{kind: camera_bump, translation_m: [1.0, 0, 0], at_s: 1.0}]", "translation_m"),
+        ("[{kind: lighting, gain: 2.0, start_s: 1.0, end_s: 1.5, ramp_s: 0.5}]", "ramp_s"),
+    ],
+)
+def test_a_bad_fault_is_one_line_in_the_scenarios_words(fault, message):
+    with pytest.raises(ScenarioError, match="faults") as info:
+        load_scenario(PAPER, [*BASE, f"faults={fault}"])
+    assert message in str(info.value) and "\n" not in str(info.value)
