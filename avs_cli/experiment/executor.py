@@ -476,6 +476,9 @@ class DaskExecutor:
         if self.address is None:
             self._cluster = distributed.LocalCluster(
                 n_workers=self.n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                # loopback only (scheduler, workers, nanny); no dashboard: the scheduler's small
+                # HTTP server on a free loopback port, not 8787 on every interface
+                host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                 silence_logs=logging.ERROR)
             self._client = distributed.Client(self._cluster)
             return

@@ -39,7 +39,7 @@ def test_a_short_run_writes_its_outputs_and_prints_the_summary(tmp_path, short_o
         args += ["--set", o]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
-    assert "paper checks" in result.output
+    assert "expectations: none declared" in result.output  # the short scenario declares none
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["outcome"] == "completed"
 
@@ -78,3 +78,16 @@ def test_bench_reports_every_stage_on_a_short_low_resolution_run(tmp_path, short
     figures = json.loads((tmp_path / "b.json").read_text())
     assert set(figures["median_ms"]) >= {"render", "physics", "servo", "truth", "logging", "tracker"}
     assert figures["ticks"] == round(1.0 / 0.033)
+
+
+def test_a_failing_expectation_exits_1_with_its_value_and_a_holding_one_exits_0(tmp_path, short_overrides):
+    args = ["run", PAPER, "-q"]
+    for o in short_overrides:
+        args += ["--set", o]
+    fail = runner.invoke(app, [*args, "--out", str(tmp_path / "a"), "--set", 'expect=["all.ticks < 10"]'])
+    assert fail.exit_code == 1, fail.output
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["expectations_pass"] is False
+    assert summary["expectations"][0]["value"] == summary["ticks"] and summary["expectations"][0]["margin"] < 0
+    ok = runner.invoke(app, [*args, "--out", str(tmp_path / "b"), "--set", 'expect=["all.ticks > 10"]'])
+    assert ok.exit_code == 0, ok.output
