@@ -91,7 +91,7 @@ def _ending(summary: LogSummary, ticks: int, expected: int | None) -> tuple[str,
 def inspect_log(path: str | Path) -> LogReport:
     """Report on the log at ``path``; LogError if it is no avs log."""
     path = Path(path)
-    summary = summarize(path)
+    summary = summarize(path, verify=True)  # counts from the chunks, each one checked
     if summary.truncated and summary.message_count == 0:
         raise LogError(
             f"{path} is truncated before its first complete chunk: it holds no messages"

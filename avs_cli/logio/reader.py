@@ -105,6 +105,8 @@ class ChunkDamage:
     end_ns: int
     #: what failed, e.g. "failed its CRC"
     reason: str
+    #: the log's first log time [ns] as far as the scan knows it (times are shown from it)
+    log_start_ns: int = 0
 
     def describe(self, what: str = "") -> str:
         where = "the data section" if self.index < 0 else f"chunk {self.index}"
@@ -128,6 +130,8 @@ class _RecordScan:
         self.channels: dict[int, Channel] = {}
         self.damage: list[ChunkDamage] = []
         self._on_damage = on_damage
+        #: the first chunk's declared start [ns] (None before the first chunk)
+        self.first_ns: int | None = None
 
     def __enter__(self) -> _RecordScan:
         try:
@@ -207,10 +211,16 @@ class _RecordScan:
             if open_chunks:
                 crc = zlib.crc32(body, zlib.crc32(prefix, crc))
             if opcode == Opcode.CHUNK:
+                if self.first_ns is None and len(body) >= 8:
+                    (self.first_ns,) = struct.unpack_from("<Q", body, 0)
                 try:
                     records = _chunk_records(body)
                 except _ChunkCorrupt as error:
-                    self._damaged(ChunkDamage(chunk_index, error.start_ns, error.end_ns, str(error)))
+                    self._damaged(
+                        ChunkDamage(
+                            chunk_index, error.start_ns, error.end_ns, str(error), self.first_ns or 0
+                        )
+                    )
                     continue
             else:
                 try:
@@ -465,7 +475,9 @@ def _refuse_damage(path: Path) -> Callable[[ChunkDamage], None]:
 def _log_times(damage: ChunkDamage) -> str:
     if damage.index < 0:
         return ""
-    return f"log time {damage.start_ns / 1e9:.3f}–{damage.end_ns / 1e9:.3f} s"
+    start_s = (damage.start_ns - damage.log_start_ns) / 1e9
+    end_s = (damage.end_ns - damage.log_start_ns) / 1e9
+    return f"t = {start_s:.3f}–{end_s:.3f} s"
 
 
 class _LostTicks:
@@ -603,17 +615,18 @@ def read_scenario_yaml(path: str | Path) -> str:
     )
 
 
-def summarize(path: str | Path) -> LogSummary:
+def summarize(path: str | Path, verify: bool = False) -> LogSummary:
     """Topics with message types and counts, first and last log time, and truncation.
 
-    A finished log answers from its summary section (a bag: its index); a truncated one is
-    scanned.
+    A finished log answers from its summary section (a bag: its index); a truncated one, or
+    any MCAP with ``verify``, is scanned: the counts are then what the chunks hold, every
+    chunk is checked, and each damaged one is a LogWarning (its messages are not counted).
     """
     fmt = log_format(path)
     if fmt != "mcap":
         return _bag_summary(Path(path), fmt)
     with _RecordScan(_mcap_file(path)) as scan:
-        if scan.has_footer():
+        if scan.has_footer() and not verify:
             summary = _summary_section(scan)
             if summary is not None:
                 return summary
@@ -624,6 +637,13 @@ def summarize(path: str | Path) -> LogSummary:
             counts[channel.id] = counts.get(channel.id, 0) + 1
             start_ns = message.log_time if start_ns is None else min(start_ns, message.log_time)
             end_ns = message.log_time if end_ns is None else max(end_ns, message.log_time)
+        for damage in scan.damage:
+            where = _log_times(damage)
+            warnings.warn(
+                f"{path}: {damage.describe(where)}; its messages are not counted",
+                LogWarning,
+                stacklevel=2,
+            )
         return _log_summary(
             scan.channels, scan.schemas, counts, start_ns, end_ns, truncated=not scan.has_footer()
         )

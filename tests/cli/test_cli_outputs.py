@@ -183,3 +183,20 @@ def test_reprocess_refuses_a_damaged_log_in_one_line_and_writes_nothing(log, tmp
         assert "chunk 1" in line and "failed its CRC" in line and "every tick" in line
         assert not (tmp_path / "re").exists()
     assert _sha(bad) == before
+
+
+def test_inspect_counts_what_the_chunks_hold_and_names_a_damaged_chunk(log, tmp_path) -> None:
+    from mcap.reader import make_reader
+
+    with open(log, "rb") as f:
+        chunk = make_reader(f).get_summary().chunk_indexes[1]
+    data = bytearray(log.read_bytes())
+    data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0x01
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    result = runner.invoke(app, ["inspect", str(bad)])
+    assert result.exit_code == 0, result.output
+    warnings = [line for line in result.output.splitlines() if line.startswith("avs: warning:")]
+    assert len(warnings) == 1 and "chunk 1 (t = " in warnings[0] and "not counted" in warnings[0]
+    row = next(line for line in result.output.splitlines() if "/camera/image " in line + " ")
+    assert f"{TICKS}" not in row.split()  # the summary section's 40 is not what the file holds
