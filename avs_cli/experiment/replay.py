@@ -6,22 +6,10 @@ from the same :class:`~avs_cli.experiment.trace.Trace` and plotting code as ``av
 they need ``/avs/step`` and ``/truth/step``.
 
 The rerun recording is on the simulated-time timeline ``sim_time`` (seconds from the first
-tick) and the sequence timeline ``tick``. Entities:
-
-=============================  ================================================  ==============
-entity                         what                                              from topic
-=============================  ================================================  ==============
-``camera/image``               the grey image the servo saw                      /camera/image
-``camera/image/tracked``       tracked points (red where lost)                   /avs/step
-``camera/image/templates``     template boxes around the tracked points          /avs/step
-``camera/image/desired``       desired points                                    /avs/step
-``features/{d_x,..}``          d_x, d_y, λ, φ and ``features/desired/...``       /avs/step
-``errors/point_i``             ‖x_i − x_id‖ [px]                                 /avs/step
-``command/{recorded,applied}`` u(k) per joint [joint_unit per tick]              /avs/step
-``jacobian/...``               Ĵ_a, Ĵ_x, J_a, J_x as tensors; ‖Ĵ − J‖ over time  /truth/step
-``world/{camera,target}``      camera and target poses (exact, from truth)       /truth/step
-``joints/<name>``              joint positions [rad]                             /joint_states
-=============================  ================================================  ==============
+tick) and the sequence timeline ``tick``, sent as columns with the static things logged once
+and a blueprint (entities and layout: :mod:`~avs_cli.experiment.rerun_columns`). Every sink
+(``--rrd`` file, ``--serve`` server, ``--spawn`` viewer) gets the same recording
+(``set_sinks``); ``--spawn`` without a display fails at once.
 """
 
 from __future__ import annotations
@@ -41,7 +29,7 @@ from typing import Final
 import numpy as np
 
 from avs_cli.errors import AvsError, LogError
-from avs_cli.experiment.plots import affine_figure, points_figure
+from avs_cli.experiment import rerun_columns
 from avs_cli.experiment.scenario import Scenario, scenario_from_yaml
 from avs_cli.experiment.trace import TraceBuilder
 from avs_cli.logio.convert import (
@@ -140,6 +128,8 @@ def replay_plots(
         raise LogError(f"{path}: no ticks in the selected range: nothing to plot")
     trace = builder.build()
     with create_run_folder(out_dir, force) as folder:
+        from avs_cli.experiment.plots import affine_figure, points_figure  # matplotlib: only to draw
+
         for name, figure in (("affine.png", affine_figure), ("points.png", points_figure)):
             with atomic_path(folder.work / name) as temp:
                 figure(trace, scenario, temp)
@@ -160,6 +150,7 @@ def replay_rerun(
     selection: Selection = Selection(),
     spawn: bool = False,
     server: RerunServer | None = None,
+    extra_sinks: Iterable[object] = (),
 ) -> int:
     """Log the selected part of the log to rerun: into ``rrd`` (written as a temp file renamed
     into place; it must not exist), a spawned viewer, and/or a running :class:`RerunServer`
@@ -167,11 +158,13 @@ def replay_rerun(
 
     Returns the number of ticks logged.
     """
+    if spawn:
+        check_display()
     rr = _import_rerun()
     path = Path(path)
     _checked_start_ns(path)
+    scenario_yaml = read_scenario_yaml(path)
     scenario = _embedded_scenario(path)
-    half_template = scenario.tracker.template_px / 2.0
     if rrd is not None:
         check_apart(rrd, [path], "--rrd")
         refuse_existing(rrd, "--rrd")
@@ -183,19 +176,23 @@ def replay_rerun(
             sinks.append(rr.FileSink(str(temp)))
         if server is not None:
             sinks.append(rr.GrpcSink(server.url))
+        if spawn:  # a viewer of its own, fed by the same recording as every other sink
+            rr.spawn(port=SPAWN_PORT, connect=False)
+            sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{SPAWN_PORT}/proxy"))
+        sinks.extend(extra_sinks)  # e.g. a second rr.FileSink: every sink gets the same recording
         if sinks:
-            recording.set_sinks(*sinks)
-        if spawn:
-            recording.spawn()
+            recording.set_sinks(*sinks, default_blueprint=rerun_columns.blueprint(rr))
         topics = selection.topics
         first_ns: int | None = None
         count = 0
+        writer = rerun_columns.ColumnWriter(rr, recording, topics)
         for tick in selected_ticks(path, selection):
-            first_ns = tick.stamp_ns if first_ns is None else first_ns
-            recording.set_time(SIM_TIMELINE, duration=(tick.stamp_ns - first_ns) / _NS_PER_S)
-            recording.set_time(TICK_TIMELINE, sequence=int(tick.servo.step))
-            _log_tick(rr, recording, tick, topics, half_template)
+            if first_ns is None:
+                first_ns = tick.stamp_ns
+                rerun_columns.log_static(rr, recording, scenario, scenario_yaml, topics, tick)
+            writer.add(tick, (tick.stamp_ns - first_ns) / _NS_PER_S)
             count += 1
+        writer.flush()
         recording.flush()
         recording.disconnect()  # the .rrd is complete; the server keeps what it was sent
     return count
@@ -289,41 +286,14 @@ def _listening(host: str, port: int) -> bool:
         return False
 
 
-def _log_tick(rr, recording, tick: Tick, topics: frozenset[str], half_template: float) -> None:  # noqa: ANN001
-    s, truth = tick.servo, tick.truth
-    log = recording.log
-    if TOPIC_IMAGE in topics:
-        log("camera/image", rr.Image(np.asarray(tick.image)))
-    if TOPIC_SERVO_STEP in topics:
-        lost = np.asarray(s.tracker_lost, bool)
-        colours = np.where(lost[:, None], LOST_RGB, TRACKED_RGB).astype(np.uint8)
-        log("camera/image/tracked", rr.Points2D(s.points, colors=colours, radii=2.0))
-        log(
-            "camera/image/templates",
-            rr.Boxes2D(centers=s.points, half_sizes=np.full_like(s.points, half_template), colors=colours),
-        )
-        log("camera/image/desired", rr.Points2D(s.points_desired, colors=[DESIRED_RGB], radii=2.0))
-        for name, value, desired in zip(FEATURE_NAMES, s.affine, s.affine_desired, strict=True):
-            log(f"features/{name}", rr.Scalars(float(value)))
-            log(f"features/desired/{name}", rr.Scalars(float(desired)))
-        errors = np.linalg.norm(np.asarray(s.points) - np.asarray(s.points_desired), axis=1)
-        for i, error in enumerate(errors):
-            log(f"errors/point_{i + 1}", rr.Scalars(float(error)))
-        for j, joint in enumerate(tick.controlled_joints):
-            log(f"command/recorded/{joint}", rr.Scalars(float(s.command[j])))
-            log(f"command/applied/{joint}", rr.Scalars(float(s.command_applied[j])))
-        log("jacobian/J_a_hat", rr.Tensor(np.asarray(s.J_a_hat)))
-        log("jacobian/J_x_hat", rr.Tensor(np.asarray(s.J_x_hat)))
-    if TOPIC_TRUTH_STEP in topics:
-        log("jacobian/J_a_true", rr.Tensor(np.asarray(truth.J_a_true)))
-        log("jacobian/J_x_true", rr.Tensor(np.asarray(truth.J_x_true)))
-        if TOPIC_SERVO_STEP in topics:
-            log("jacobian/error/J_a", rr.Scalars(float(np.linalg.norm(s.J_a_hat - truth.J_a_true))))
-            log("jacobian/error/J_x", rr.Scalars(float(np.linalg.norm(s.J_x_hat - truth.J_x_true))))
-    if TOPIC_TRUTH_STEP in topics or TOPIC_TF in topics:
-        for name, w_T_x in (("camera", tick.w_T_c), ("target", tick.w_T_t)):
-            T = np.asarray(w_T_x)
-            log(f"world/{name}", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
-    if TOPIC_JOINT_STATES in topics:
-        for name, position in zip(tick.joints.names, tick.joints.position_rad, strict=True):
-            log(f"joints/{name}", rr.Scalars(float(position)))
+#: The gRPC port of a viewer ``--spawn`` starts.
+SPAWN_PORT: Final = 9877
+
+
+def check_display(environ: dict[str, str] | None = None) -> None:
+    """``--spawn`` opens a window: refuse at once (one line) where there is no display, rather
+    than letting the viewer fail and the replay wait on it."""
+    env = os.environ if environ is None else environ
+    if not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
+        raise LogError("--spawn needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set): "
+                       "write a recording with --rrd FILE, or serve it to a browser with --serve")

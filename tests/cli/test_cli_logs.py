@@ -101,14 +101,14 @@ def test_replay_rrd_records_every_entity_over_the_selected_simulated_time(logs, 
     assert result.exit_code == 0, result.output
     contents = rrd_contents(rrd)
     for entity in (
-        "/camera/image", "/camera/image/tracked", "/camera/image/templates", "/camera/image/desired",
+        "/world/camera/image", "/world/camera/image/tracked", "/world/camera/image/templates",
         "/features/d_x", "/features/phi", "/features/desired/lambda", "/errors/point_1",
         "/command/recorded/S1", "/command/applied/W2", "/jacobian/J_a_hat", "/jacobian/J_x_true",
         "/jacobian/error/J_a", "/world/camera", "/world/target", "/joints/S3",
     ):
         assert entity in contents, entity
     # ticks 4..15 (0.132 .. 0.495 s from the first tick), timeline from the first selected tick
-    times = sorted(contents["/camera/image"])
+    times = sorted(contents["/world/camera/image"])
     assert len(times) == 12
     assert times[0] == 0 and times[-1] == pytest.approx(11 * PERIOD_S * 1e9)
 
@@ -118,7 +118,7 @@ def test_replay_topics_selects_what_is_recorded(logs, tmp_path):
     rrd = tmp_path / "images.rrd"
     result = runner.invoke(app, ["replay", str(logs["mcap"]), "--rrd", str(rrd), "--topics", "/camera/image"])
     assert result.exit_code == 0, result.output
-    assert set(rrd_contents(rrd)) == {"/camera/image"}
+    assert set(rrd_contents(rrd)) == {"/world/camera/image"}
 
 
 @pytest.fixture(scope="module")
