@@ -1,11 +1,37 @@
 name: ci
-on: [push, pull_request]
+
+# The test suite on every supported Python, and the linter. `.ci/run` runs the same tests
+# (the README's test command) on a plain machine.
+on:
+  push:
+  pull_request:
+
+permissions:
+  contents: read
+
 jobs:
   test:
     runs-on: ubuntu-latest
+    timeout-minutes: 45
+    strategy:
+      fail-fast: false
+      matrix:
+        python-version: ["3.11", "3.12", "3.13"]
     steps:
       - uses: actions/checkout@v4
       - uses: actions/setup-python@v5
         with:
-          python-version: "3.11"
-      - run: bash .ci/run
+          python-version: ${{ matrix.python-version }}
+          cache: pip
+          cache-dependency-path: pyproject.toml
+      - name: The original ROS 1 rosbag (a test reads our ROS 1 bags with it)
+        run: sudo apt-get update && sudo apt-get install -y python3-rosbag
+      - name: Install
+        run: |
+          python -m pip install --upgrade pip
+          pip install -e '.[test]' ruff
+      - name: Tests
+        run: python -m pytest
+      - name: Lint
+        run: ruff check avs_cli tests
+        continue-on-error: false

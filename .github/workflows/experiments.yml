@@ -1,0 +1,57 @@
+name: experiments
+
+# Every scenario under scenarios/ with its `expect:` block, as one batch, and the published
+# claims page regenerated and compared with the committed one. Fails on a broken expectation
+# or a stale page; the batch's logs, index and JUnit report are kept as artifacts.
+on:
+  push:
+    branches: [main]
+  schedule:
+    - cron: "23 2 * * *"  # nightly
+  workflow_dispatch:
+
+permissions:
+  contents: read
+  checks: write  # the JUnit report's check run
+
+concurrency:
+  group: experiments-${{ github.ref }}
+  cancel-in-progress: false
+
+jobs:
+  experiments:
+    runs-on: ubuntu-latest
+    timeout-minutes: 180
+    steps:
+      - uses: actions/checkout@v4
+      - uses: actions/setup-python@v5
+        with:
+          python-version: "3.12"
+          cache: pip
+          cache-dependency-path: pyproject.toml
+      - name: Install
+        run: |
+          python -m pip install --upgrade pip
+          pip install -e '.[test,dask]'
+      - name: Batch (every scenario, its expectations judged)
+        id: batch
+        run: avs batch scenarios/ --junit results/junit.xml --out results/batch-ci
+      - name: Claims page is up to date
+        if: success() || failure()
+        run: avs claims --check
+      - name: JUnit report
+        if: success() || failure()
+        uses: mikepenz/action-junit-report@v4
+        with:
+          report_paths: results/junit.xml
+          check_name: experiments (expectations)
+          fail_on_failure: true
+          require_tests: true
+      - name: Keep the results
+        if: success() || failure()
+        uses: actions/upload-artifact@v4
+        with:
+          name: experiments-results-${{ github.run_id }}
+          path: results/
+          if-no-files-found: warn
+          retention-days: 14

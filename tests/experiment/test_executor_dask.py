@@ -1,0 +1,102 @@
+"""The executor seam on Dask: a real LocalCluster of two worker processes, run folders shipped
+back as bytes, the same outcomes as the local processes."""
+
+import dataclasses
+import json
+import time
+
+import pytest
+from testkit import PAPER, one_line_error
+from test_executor import SMALL, small_spec
+
+pytest.importorskip("distributed", reason="the Dask executor needs the dask extra: pip install -e '.[dask]'")
+
+from typer.testing import CliRunner  # noqa: E402
+
+from avs_cli.cli import app  # noqa: E402
+from avs_cli.errors import ExecutorError  # noqa: E402
+from avs_cli.experiment.executor import (  # noqa: E402
+    CONNECT_TIMEOUT_S,
+    DaskExecutor,
+    LocalExecutor,
+    make_executor,
+)
+
+RUN_FILES = {"summary.json", "scenario.yaml", "log.mcap", "affine.png", "points.png"}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with DaskExecutor(n_workers=2) as ex:
+        yield ex
+
+
+def comparable(outcome):
+    """An outcome bar its wall-clock time and where its folder's root is."""
+    return dataclasses.replace(outcome, wall_s=0.0, run_dir=outcome.run_dir.name if outcome.run_dir else None)
+
+
+def test_dask_and_local_processes_give_the_same_outcomes_and_the_files_arrive(cluster, tmp_path):
+    specs = [small_spec(f"K_a0={g}", 1.0, f"controller.K_a[0]={g}", f"controller.K_a[1]={g}") for g in (0.03, 0.1, 0.3)]
+    with LocalExecutor(2) as local:
+        here = {o.run_id: o for o in local.map(specs, tmp_path / "local")}
+    there = {o.run_id: o for o in cluster.map(specs, tmp_path / "dask")}
+    assert sorted(there) == sorted(here) == sorted(s.run_id for s in specs)
+    for run_id in here:
+        assert comparable(there[run_id]) == comparable(here[run_id])
+        assert there[run_id].status == "completed"
+        folder = tmp_path / "dask" / run_id
+        assert there[run_id].run_dir == folder
+        assert {p.name for p in folder.iterdir()} == RUN_FILES
+        assert json.loads((folder / "summary.json").read_text()) == there[run_id].summary
+        assert (folder / "log.mcap").read_bytes() == (tmp_path / "local" / run_id / "log.mcap").read_bytes()
+    assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == sorted(here)  # no temporary folder left
+
+
+def test_a_dask_run_that_raises_is_failed_and_its_folder_still_arrives(cluster, tmp_path):
+    [outcome] = cluster.map([small_spec("bad", 1.0, "controller.K_a=[1, 2]")], tmp_path)
+    assert (outcome.status, outcome.verdict) == ("failed", "diverged") and "controller.K_a" in outcome.error
+    assert outcome.run_dir == tmp_path / "bad"
+
+
+def test_an_unreachable_scheduler_is_one_error_line_before_any_run(tmp_path):
+    start = time.monotonic()
+    with pytest.raises(ExecutorError, match=r"cannot reach the Dask scheduler at tcp://127.0.0.1:9 ") as raised:
+        with make_executor("dask", None, "tcp://127.0.0.1:9"):
+            pytest.fail("entered an executor without a scheduler")
+    assert "\n" not in str(raised.value)
+    assert time.monotonic() - start < CONNECT_TIMEOUT_S + 10
+
+
+def test_avs_compare_with_an_unreachable_scheduler_is_one_line_and_exit_2(tmp_path):
+    args = ["compare", str(PAPER), "--grid", "controller.K_a[0]=0.03,0.1", "--scheduler", "tcp://127.0.0.1:9",
+            "--out", str(tmp_path / "cmp"), "--quiet"]
+    for o in SMALL + ["duration_s=1.0", "target.motions=[]"]:
+        args += ["--set", o]
+    assert "cannot reach the Dask scheduler" in one_line_error(CliRunner().invoke(app, args))
+    assert not (tmp_path / "cmp").exists() or not any((tmp_path / "cmp").iterdir())
+
+
+def test_avs_compare_runs_on_a_dask_local_cluster(tmp_path):
+    args = ["compare", str(PAPER), "--grid", "controller.K_a[0]=0.03,0.1", "--executor", "dask", "--jobs", "2",
+            "--out", str(tmp_path / "cmp"), "--quiet"]
+    for o in SMALL + ["duration_s=1.0", "target.motions=[{kind: translate, axis: right, amount: 0.05, "
+                                        "start_s: 0.25, end_s: 0.5}]"]:
+        args += ["--set", o]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert [g["run_dir"] for g in doc["gain_sets"]] == ["00-K_a_0_=0.03", "01-K_a_0_=0.1"]
+    assert all(g["verdict"] != "diverged" and g["oscillation_reversals"] is not None for g in doc["gain_sets"])
+    assert (tmp_path / "cmp" / "overlay.png").stat().st_size > 0
+    assert (tmp_path / "cmp" / "00-K_a_0_=0.03" / "log.mcap").exists()
+
+
+def test_a_dask_run_past_its_timeout_is_cancelled_and_reported_timeout(cluster, tmp_path):
+    # last in this module: the cancelled task goes on in its worker until it ends
+    specs = [small_spec("endless", 600.0, timeout_s=2.0), small_spec("quick", 0.5, figures=False)]
+    outcomes = {o.run_id: o for o in cluster.map(specs, tmp_path)}
+    assert (outcomes["endless"].status, outcomes["endless"].verdict) == ("timeout", "diverged")
+    assert "2 s" in outcomes["endless"].error and outcomes["endless"].run_dir is None
+    assert outcomes["quick"].status == "completed"
+    assert not (tmp_path / "endless").exists()
