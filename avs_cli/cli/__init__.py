@@ -7,13 +7,57 @@ exit code 2, never a traceback.
 from __future__ import annotations
 
 import sys
+from typing import IO, Any
 
 import typer
+from typer.core import TyperGroup
+
+try:  # newer typer vendors its own click: its usage errors are that click's
+    from typer._click.exceptions import NoArgsIsHelpError, UsageError
+except ImportError:  # pragma: no cover - older typer uses the click package
+    from click.exceptions import NoArgsIsHelpError, UsageError  # type: ignore[no-redef]
 
 from avs_cli import __version__
+from avs_cli.cli.conventions import ConventionalGroup
 from avs_cli.errors import AvsError
 
+
+class OneLineUsageError(UsageError):
+    """A usage error (missing argument, bad option value, unknown option) shown as the one
+    line every other expected failure is, ``avs: error: ...``, exit code 2, instead of
+    click's usage text, hint and message on three lines."""
+
+    def show(self, file: IO[Any] | None = None) -> None:
+        typer.echo(f"avs: error: {self.format_message()}", file=file or typer.get_text_stream("stderr"))
+
+
+class AvsGroup(ConventionalGroup):
+    """The command group: usage errors of every command become OneLineUsageError; each
+    command has a complete short line and plain metavars (:mod:`.conventions`)."""
+
+    def make_context(self, info_name: str | None, args: list[str], parent: Any = None, **extra: Any) -> Any:
+        return _one_line(super().make_context, info_name, args, parent=parent, **extra)
+
+    def invoke(self, ctx: Any) -> Any:
+        return _one_line(super().invoke, ctx)
+
+
+def _one_line(call: Any, *args: Any, **kwargs: Any) -> Any:
+    try:
+        return call(*args, **kwargs)
+    except NoArgsIsHelpError:
+        raise  # `avs` alone prints the help
+    except UsageError as exc:
+        if isinstance(exc, OneLineUsageError):
+            raise
+        name = exc.ctx.command_path if exc.ctx is not None else "avs"
+        prefix = "" if name == "avs" else f"{name.removeprefix('avs ')}: "
+        message = exc.format_message().replace("Input should be", "must be")
+        raise OneLineUsageError(prefix + message, exc.ctx) from None
+
+
 app = typer.Typer(
+    cls=AvsGroup,
     name="avs",
     help=(
         "Adaptive, uncalibrated visual servoing with affine image features "
@@ -24,7 +68,7 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,  # help texts use [units] and [defaults] literally
-    add_completion=False,
+    add_completion=True,  # avs --install-completion / --show-completion
 )
 
 
@@ -41,7 +85,7 @@ def _root(
     pass
 
 
-from avs_cli.cli import batch_cmd, bench_cmd, claims_cmd, compare_cmd, log_cmds, reprocess_cmd, run_cmd  # noqa: E402,F401  (registers the commands)
+from avs_cli.cli import batch_cmd, bench_cmd, claims_cmd, compare_cmd, log_cmds, new_cmd, reprocess_cmd, run_cmd  # noqa: E402,F401  (registers the commands)
 
 
 def main() -> None:

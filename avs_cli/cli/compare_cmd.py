@@ -76,6 +76,9 @@ def compare_command(
     sets = gain_sets_from([*(gains or []), *positional], grid or [])
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     if offline is not None:
+        from avs_cli.experiment.inputs import log_path
+
+        log_path(offline)  # before anything opens it (a FIFO or a device would block the read)
         if out_dir is None:
             out_dir = offline.parent / f"compare-offline-{stamp}"
         with progress_bar("avs compare --offline (open loop)", 0, enabled=not quiet) as progress:

@@ -19,9 +19,10 @@ LogArgument = Annotated[
 
 
 def _existing(path: Path) -> Path:
-    if not path.exists():
-        raise LogError(f"{path}: no such log")
-    return path
+    """The log, checked before anything opens it (a FIFO or a device would block the read)."""
+    from avs_cli.experiment.inputs import log_path
+
+    return log_path(path)
 
 
 def _value(value: object) -> str:

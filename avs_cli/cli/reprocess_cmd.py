@@ -53,6 +53,9 @@ def reprocess_command(
         reprocess,
     )
 
+    from avs_cli.experiment.inputs import log_path
+
+    log_path(log)  # before anything opens it (a FIFO or a device would block the read)
     overrides = set_ or []
     if image_topic is not None or joint_topic is not None or setup is not None:
         _foreign(log, image_topic, joint_topic, setup, overrides, out_dir, no_log, quiet)

@@ -85,7 +85,7 @@ class GainSet:
 def load_gain_file(path: Path) -> GainSet:
     """A gain file: a YAML mapping of key paths to values, e.g. ``controller.K_a: [...]``,
     plus an optional ``label`` (default: the file's stem)."""
-    raw = load_raw(Path(path))
+    raw = load_raw(Path(path), "gain")
     label = str(raw.pop("label", Path(path).stem))
     if not raw:
         raise ScenarioError(f"{path}: a gain file maps key paths to values; it has none")

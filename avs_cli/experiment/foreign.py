@@ -60,6 +60,7 @@ from avs_cli.experiment.scenario import (
     StrictModel,
     apply_override,
     check_servo_shapes,
+    load_raw,
 )
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.records import JointState, Tick, TruthStep
@@ -143,16 +144,7 @@ class ForeignSetup(StrictModel):
 
 def load_setup(path: Path, overrides: Sequence[str] = ()) -> ForeignSetup:
     """The setup YAML with ``--set`` overrides, validated; one ScenarioError line on bad input."""
-    try:
-        raw = yaml.safe_load(Path(path).read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such setup file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ScenarioError(f"{path}: cannot read the setup ({error.__class__.__name__})") from None
-    except yaml.YAMLError:
-        raise ScenarioError(f"{path}: not valid YAML") from None
-    if not isinstance(raw, dict):
-        raise ScenarioError(f"{path}: a setup is a YAML mapping, got {type(raw).__name__}")
+    raw = load_raw(Path(path), "setup")
     for assignment in overrides:
         section = assignment.strip().split("=", 1)[0].split(".", 1)[0].split("[", 1)[0]
         if section not in SETUP_OVERRIDE_SECTIONS:
@@ -164,7 +156,7 @@ def load_setup(path: Path, overrides: Sequence[str] = ()) -> ForeignSetup:
     try:
         return ForeignSetup.model_validate(raw)
     except ValidationError as error:
-        raise ScenarioError(format_validation_error(f"{path}" + (" with --set" if overrides else ""), error)) from None
+        raise ScenarioError(format_validation_error(f"{path}", error, overrides, ForeignSetup)) from None
 
 
 # ---- reading the bag -----------------------------------------------------------------------

@@ -15,11 +15,15 @@ Rules (each written into the summary so a reader need not open this file):
 - *own feature moves most*: among d_x, d_y, λ, φ, each normalised by its tolerance, the
   motion's own feature (translation right/left → d_x, up/down → d_y, along the optical axis
   → λ, rotation about it → φ) has the largest peak error in the motion's interval;
-- *diverging estimate*: ‖Ĵ‖ grew more than ``DIVERGENCE_GROWTH``-fold over the run.
+- *diverging estimate*: ‖Ĵ‖ grew more than ``DIVERGENCE_GROWTH``-fold over the run, or Ĵ or
+  a command stopped being finite (NaN or infinity anywhere);
+- *non-finite values*: summary.json is strict JSON: a value that is NaN or infinite is written
+  as null and its key path listed under ``non_finite``.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,9 +122,10 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
     lost_any = bool(trace.lost.any())
     lost_ticks = np.flatnonzero(trace.lost.any(axis=1)) if trace.lost.size else np.array([], int)
     first_loss_s = float(t[lost_ticks[0]]) if lost_ticks.size else None
-    growth = float(max(trace.J_a_norm.max() / trace.J_a_norm[0], trace.J_x_norm.max() / trace.J_x_norm[0]))
-    diverging = growth > DIVERGENCE_GROWTH or not np.all(np.isfinite(trace.command))
-    return {
+    growth = estimate_growth(trace)
+    finite = all(np.all(np.isfinite(a)) for a in (trace.J_a_norm, trace.J_x_norm, trace.command))
+    diverging = not finite or not np.isfinite(growth) or growth > DIVERGENCE_GROWTH
+    return strict_json_values({
         "scenario": scenario.name,
         "outcome": outcome,
         "ticks": int(t.size),
@@ -138,4 +143,41 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
         "final_J_a_error": float(trace.J_a_err[-1]) if t.size else None,
         "final_J_x_error": float(trace.J_x_err[-1]) if t.size else None,
         "rules": __doc__.split("Rules (", 1)[1].strip() if __doc__ else "",
-    }
+    })
+
+
+def estimate_growth(trace: Trace) -> float:
+    """max over the run of ‖Ĵ(k)‖ / ‖Ĵ(0)‖, for Ĵ_a and Ĵ_x (inf or NaN when Ĵ stopped being finite)."""
+    if not trace.J_a_norm.size:
+        return 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = [np.max(norm) / norm[0] for norm in (trace.J_a_norm, trace.J_x_norm)]
+    if not all(np.isfinite(r) for r in ratios):
+        return float("nan") if any(np.isnan(r) for r in ratios) else float("inf")
+    return float(max(ratios))
+
+
+def strict_json_values(summary: dict) -> dict:
+    """``summary`` with every NaN/±inf float replaced by None and the key paths of those values
+    listed under ``non_finite`` (so json.dumps(..., allow_nan=False) always succeeds)."""
+    bad: list[str] = []
+
+    def clean(value: object, path: str) -> object:
+        if isinstance(value, float) and not np.isfinite(value):
+            bad.append(path)
+            return None
+        if isinstance(value, dict):
+            return {k: clean(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [clean(v, f"{path}[{i}]") for i, v in enumerate(value)]
+        return value
+
+    out = clean(summary, "")
+    assert isinstance(out, dict)
+    out["non_finite"] = sorted(set(bad) | set(summary.get("non_finite") or []))
+    return out
+
+
+def summary_json(summary: dict) -> str:
+    """summary.json's text: strict JSON (no NaN or Infinity tokens)."""
+    return json.dumps(strict_json_values(summary), indent=2, allow_nan=False) + "\n"

@@ -79,7 +79,7 @@ def test_k_a_must_have_four_values_or_be_4x4():
 
 
 def test_a_non_positive_period_is_rejected():
-    with pytest.raises(ScenarioError, match=r"period_s: Input should be greater than 0"):
+    with pytest.raises(ScenarioError, match=r"--set period_s: must be >= 0.001, got 0"):
         load_scenario(PAPER, ["period_s=0"])
 
 
