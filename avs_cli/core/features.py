@@ -37,6 +37,10 @@ class FeatureConfig:
     origin: OriginConvention = "desired_centroid"
     angle_unit: AngleUnit = "deg"
     min_singular_ratio: float = 1e-6
+    #: the unit of λ inside the estimator and the control law: 1 (the paper) or 100 (λ in
+    #: percent: Ĵ_a's λ row, e_λ and the step's Δλ are 100 times larger). x_a in the step
+    #: record and the logged Ĵ_a stay in the unit 1.
+    lambda_scale: float = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,3 +136,59 @@ def similarity_matrix(lam: float, phi_rad: float) -> np.ndarray:
     """A of eq. (7): λ [[cos φ, sin φ], [-sin φ, cos φ]] (2, 2)."""
     c, s = np.cos(phi_rad), np.sin(phi_rad)
     return lam * np.array([[c, s], [-s, c]])
+
+
+def affine_distortion(A: np.ndarray) -> tuple[float, float]:
+    """The parts of A that x_a leaves out: (shear, aspect), both dimensionless.
+
+    Every 2x2 matrix splits uniquely into a similarity and an anti-similarity part,
+
+        A = [[p, q], [-q, p]] + [[r, s], [s, -r]],
+        p = (a11 + a22)/2, q = (a12 - a21)/2, r = (a11 - a22)/2, s = (a12 + a21)/2,
+
+    and eqs. (10)-(12) read the first: φ = atan2(q, p) exactly, and λ² = det A = p² + q² - r² - s².
+    The second is what a tilt of the target (§3.1, case (c)) adds and eq. (7) cannot describe:
+    ``aspect`` = r/λ (a stretch along the image x axis against y; > 0 when x grows more) and
+    ``shear`` = s/λ (a stretch along the image diagonals). Both are 0 for A = λR(φ), and
+    √(r² + s²) / √(p² + q²) = (σ₁ - σ₂) / (σ₁ + σ₂) with σ the singular values of A, so
+    the pair's size does not depend on the in-plane rotation. (0, 0) for det A <= 0.
+
+    >>> affine_distortion(np.array([[1.1, 0.0], [0.0, 1.0 / 1.1]]))[1] > 0
+    True
+    """
+    A = np.asarray(A, float)
+    det_A = float(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])
+    if det_A <= 0.0:
+        return 0.0, 0.0
+    lam = math.sqrt(det_A)
+    return float((A[0, 1] + A[1, 0]) / (2.0 * lam)), float((A[0, 0] - A[1, 1]) / (2.0 * lam))
+
+
+def affine_point_map(model: AffineModel, config: FeatureConfig) -> np.ndarray:
+    """M (4, m): the linear map from point-coordinate changes to affine-feature changes at the
+    desired view, δx_a = M δx, so that Ĵ_a(0) = M Ĵ_x(0) starts eq. (13)/(14) from the same
+    guess as eq. (5) (the ``from_J_x0`` initialisation).
+
+    Derivation. x is stacked [x_1, y_1, x_2, y_2, ...] (m = 2P); X (P, 2) its rows measured
+    from the origin. Eq. (9) is linear: B = X̃_d⁺ X, so with Π = X̃_d⁺ (3, P),
+    d = B[0] gives δd_x = Σ_i Π_0i δx_i, δd_y = Σ_i Π_0i δy_i, and A = B[1:3]ᵀ gives
+    δa11 = Σ Π_1i δx_i, δa12 = Σ Π_2i δx_i, δa21 = Σ Π_1i δy_i, δa22 = Σ Π_2i δy_i.
+    At the desired view A = I (x = x_d): eq. (10) λ = √det A has δλ = (δa11 + δa22)/2 (the
+    derivative of det at I is the trace), and eqs. (11)-(12), φ = atan2(a12 - a21, a11 + a22),
+    have δφ = (δa12 - δa21)/2 rad (s = 0, c = 2 there). So the rows of M are
+    d_x: (Π_0i, 0), d_y: (0, Π_0i), λ: (Π_1i/2, Π_2i/2), φ: (Π_2i/2, -Π_1i/2)·(180/π in deg),
+    for the (x_i, y_i) columns of point i. It is exact for d and to first order (the
+    linearisation at A = I) for λ and φ."""
+    Pi = model.X_d_tilde_pinv  # (3, P)
+    P = Pi.shape[1]
+    M = np.zeros((4, 2 * P))
+    M[0, 0::2] = Pi[0]
+    M[1, 1::2] = Pi[0]
+    M[2, 0::2] = 0.5 * Pi[1]
+    M[2, 1::2] = 0.5 * Pi[2]
+    M[3, 0::2] = 0.5 * Pi[2]
+    M[3, 1::2] = -0.5 * Pi[1]
+    if config.angle_unit == "deg":
+        M[3] = np.degrees(M[3])
+    M[2] *= config.lambda_scale
+    return M

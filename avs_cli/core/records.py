@@ -50,3 +50,10 @@ class ServoStep:
     skip_reason: str = ""
     #: "" while running; once the monitor stopped the arm, its reason (every later tick too)
     safe_stop_reason: str = ""
+    #: the parts of the fitted A that x_a leaves out (``features.affine_distortion``):
+    #: shear s/λ and aspect r/λ of A = [[p, q], [-q, p]] + [[r, s], [s, -r]] [1]
+    shear: float = 0.0
+    aspect: float = 0.0
+    #: ‖u_null‖ / ‖u‖: the share of the command that is the point (eq. (14)) or redundancy
+    #: (eqs. (5), (13)) term [1]
+    null_share: float = 0.0

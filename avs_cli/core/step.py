@@ -30,17 +30,33 @@ from avs_cli.core.controller import (
     ControllerConfig,
     control_eq5,
     control_eq13,
-    control_eq14,
+    control_oracle_ibvs,
+    eq14_terms,
+    excitation,
     limit_command,
+    null_share,
 )
+from avs_cli.core.linalg import pinv_damped, pinv_truncated
 from avs_cli.core.estimator import EstimatorConfig, EstimatorState, initial_estimator, update
 from avs_cli.core import monitor as mon
 from avs_cli.core import recovery as rec
-from avs_cli.core.features import AFFINE_DESIRED, AffineModel, FeatureConfig, affine_model, feature_origin, fit_affine
+from avs_cli.core.features import (
+    AFFINE_DESIRED,
+    AffineModel,
+    FeatureConfig,
+    affine_distortion,
+    affine_model,
+    affine_point_map,
+    feature_origin,
+    fit_affine,
+)
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import ServoError
 
 JointUnit = Literal["deg", "rad"]
+#: how Ĵ_a(0) is formed: ``given`` (J_a0 as written), ``from_J_x0`` (M Ĵ_x(0), the equal
+#: initialisation of :func:`~avs_cli.core.features.affine_point_map`, at the desired view)
+JaInit = Literal["given", "from_J_x0"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,6 +78,7 @@ class ServoParams:
     joint_unit: JointUnit = "deg"
     initial_points: np.ndarray | None = None
     points_desired: np.ndarray | None = None
+    J_a0_rule: JaInit = "given"
 
     @property
     def n_joints(self) -> int:
@@ -114,28 +131,59 @@ def initial_state(image: np.ndarray, params: ServoParams) -> ServoState:
         if np.any(lost):
             raise ServoError("the templates do not match the image they were cut from")
     origin = feature_origin(desired, image.shape[:2], params.features.origin)
+    affine = affine_model(desired, origin, params.features)
+    J_a0 = params.J_a0
+    if params.J_a0_rule == "from_J_x0":  # eq. (5) and eq. (14) start from the same guess
+        J_a0 = affine_point_map(affine, params.features) @ np.asarray(params.J_x0, float)
     return ServoState(
         step=0,
         tracker=tracker_state,
         points_desired=desired,
-        est_a=initial_estimator(params.J_a0, params.estimator_a),
+        est_a=initial_estimator(J_a0, params.estimator_a),
         est_x=initial_estimator(params.J_x0, params.estimator_x),
-        affine=affine_model(desired, origin, params.features),
+        affine=affine,
     )
 
 
-def _control(params: ServoParams, J_a: np.ndarray, J_x: np.ndarray, e_a, e_x, x, x_d):
+def _lambda_row(value: np.ndarray, params: ServoParams, power: int) -> np.ndarray:
+    """``value`` (4,) or (4, n) with its λ row times lambda_scale**power (``units.lambda:
+    percent``: the servo's λ is 100 λ; the record keeps λ in 1). Unchanged for scale 1."""
+    scale = params.features.lambda_scale
+    if scale == 1.0:
+        return value
+    out = np.array(value, float)
+    out[2] = out[2] * scale**power
+    return out
+
+
+def _control(params: ServoParams, J_a: np.ndarray, J_x: np.ndarray, e_a, e_x, x, x_d,
+             J_x_true: np.ndarray | None = None, k_r_given: np.ndarray | None = None):
+    """(u, u_null): the command and its point/redundancy term (the null-space part)."""
     c = params.controller
     n = params.n_joints
     m = J_x.shape[0]
     K_x = c.K_x if c.K_x is not None else np.zeros((m, m))
-    k_r = c.k_r if c.k_r is not None else np.zeros(n)
+    k_r = k_r_given if k_r_given is not None else (c.k_r if c.k_r is not None else np.zeros(n))
     if c.law == "eq14":
-        return control_eq14(J_a, J_x, e_a, e_x, c.K_a, K_x, c.rcond, c.null_damping)
+        u_a, u_null = eq14_terms(J_a, J_x, e_a, e_x, c.K_a, K_x, c.rcond, c.null_damping)
+        if k_r_given is not None:  # the redundancy left after both tasks (7 joints)
+            N_a = np.eye(n) - pinv_truncated(J_a, c.rcond) @ J_a
+            M = J_x @ N_a
+            N_2 = np.eye(n) - pinv_damped(M, c.null_damping, c.rcond, float(np.linalg.norm(J_x))) @ M
+            u_null = u_null + N_a @ N_2 @ k_r
+        return u_a + u_null, u_null
+    no_null = np.zeros(n)
     if c.law == "eq13":
-        return control_eq13(J_a, e_a, c.K_a, k_r, c.rcond)
+        u = control_eq13(J_a, e_a, c.K_a, k_r, c.rcond)
+        return u, (k_r - pinv_truncated(J_a, c.rcond) @ (J_a @ k_r)) if np.any(k_r) else no_null
+    if c.law == "oracle_ibvs":
+        if J_x_true is None:
+            raise ServoError("controller.law oracle_ibvs needs the true J_x (J_x_true), "
+                             "which only the simulation can hand in")
+        return control_oracle_ibvs(J_x_true, e_x, K_x, c.rcond), no_null
     # The task keeps the view unchanged: x_d is constant, so x_d(k+1) = x_d(k).
-    return control_eq5(J_x, x, x_d, x_d, K_x, k_r, c.rcond)
+    u = control_eq5(J_x, x, x_d, x_d, K_x, k_r, c.rcond)
+    return u, (k_r - pinv_truncated(J_x, c.rcond) @ (J_x @ k_r)) if np.any(k_r) else no_null
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,15 +214,21 @@ def servo_step(
     image: np.ndarray,
     params: ServoParams,
     applied_prev: np.ndarray | None = None,
+    J_x_true: np.ndarray | None = None,
+    k_r: np.ndarray | None = None,
 ) -> tuple[ServoState, ServoStep]:
     """One tick of the pipeline on image I(k) (H, W) uint8: :func:`track_image` then
     :func:`servo_update`.
 
     ``applied_prev`` overrides the command the estimator assumes moved the robot between
     k-1 and k (the offline re-run feeds the recorded applied command); None uses the
-    pipeline's own last applied command.
+    pipeline's own last applied command. ``J_x_true`` (m, n): the TRUE point Jacobian, used by
+    the ``oracle_ibvs`` baseline only (ground truth the caller chooses to hand in; every other
+    law ignores it). ``k_r`` (n,): a redundancy vector computed by the caller (the
+    joint-limit gradient from the arm's encoders) in place of ``controller.k_r``.
     """
-    return servo_update(state, track_image(state.tracker, image, params), params, applied_prev)
+    return servo_update(state, track_image(state.tracker, image, params), params, applied_prev,
+                        J_x_true=J_x_true, k_r=k_r)
 
 
 def servo_update(
@@ -182,8 +236,11 @@ def servo_update(
     tracked: Tracked,
     params: ServoParams,
     applied_prev: np.ndarray | None = None,
+    J_x_true: np.ndarray | None = None,
+    k_r: np.ndarray | None = None,
 ) -> tuple[ServoState, ServoStep]:
-    """Steps 2-4 of the tick, from the tracker's output: features, eq. (4), the control law."""
+    """Steps 2-4 of the tick, from the tracker's output: features, eq. (4), the control law
+    (``J_x_true``, ``k_r``: see :func:`servo_step`)."""
     tracker_state, points, scores, lost = tracked.tracker, tracked.points, tracked.scores, tracked.lost
     status = tracked.status
     if status is None:
@@ -220,13 +277,17 @@ def servo_update(
             skip_reason = "reacquired"
         skipped = skip_reason != ""
         if not skipped:
-            est_a = update(est_a, x_a - state.x_a_prev, u_prev, params.estimator_a)
+            est_a = update(est_a, _lambda_row(x_a - state.x_a_prev, params, 1), u_prev, params.estimator_a)
             est_x = update(est_x, x - state.x_prev, u_prev, params.estimator_x)
 
-    e_a = AFFINE_DESIRED - x_a
+    e_a = _lambda_row(AFFINE_DESIRED - x_a, params, 1)
     x_ctrl = points_ctrl.reshape(-1)
     e_x = x_d - x_ctrl
-    u = _control(params, est_a.J_hat, est_x.J_hat, e_a, e_x, x_ctrl, x_d)
+    u, u_null = _control(params, est_a.J_hat, est_x.J_hat, e_a, e_x, x_ctrl, x_d, J_x_true, k_r)
+    c = params.controller
+    if c.excitation_amplitude > 0.0 and state.step < c.excitation_until_step:
+        u = u + excitation(state.step, params.n_joints, c.excitation_amplitude)
+    shear, aspect = affine_distortion(fit.A)
     u_applied, clipped = limit_command(u, params.controller.rate_limit, params.controller.limit_mode)
     monitor_state = verdict.state
     if not verdict.hold:
@@ -246,7 +307,7 @@ def servo_update(
         affine=x_a,
         affine_desired=AFFINE_DESIRED.copy(),
         affine_valid=bool(fit.valid),
-        J_a_hat=est_a.J_hat,
+        J_a_hat=_lambda_row(est_a.J_hat, params, -1),
         J_x_hat=est_x.J_hat,
         command=u,
         command_applied=u_applied,
@@ -257,6 +318,9 @@ def servo_update(
         points_used=points_used,
         skip_reason=skip_reason,
         safe_stop_reason=monitor_state.stop_reason,
+        shear=shear,
+        aspect=aspect,
+        null_share=null_share(u, u_null),
     )
     new_state = replace(
         state,

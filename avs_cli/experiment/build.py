@@ -17,6 +17,7 @@ from avs_cli.experiment.scenario import (
     PA10_JOINT_NAMES,
     ControllerModel,
     EstimatorModel,
+    seven_joint_columns,
     FeaturesModel,
     Scenario,
     TrackerModel,
@@ -73,7 +74,16 @@ def servo_params(s: Scenario) -> ServoParams:
     params = servo_params_from(
         s.controller, s.estimator, s.tracker, s.features, s.units, s.K_a_matrix(), s.K_x_matrix()
     )
-    return replace(params, recovery=recovery_config(s), monitor=monitor_config(s))
+    params = replace(params, recovery=recovery_config(s), monitor=monitor_config(s))
+    if s.arm.locked_joint == "none" and params.J_x0.shape[1] == s.n_joints - 1:
+        params = replace(params, J_a0=seven_joint_columns(params.J_a0), J_x0=seven_joint_columns(params.J_x0))
+    ex = s.controller.excitation
+    if ex is not None:
+        amplitude = ex.amplitude_deg * (np.pi / 180.0) / joint_unit_in_rad(s.units.joint)
+        params = replace(params, controller=replace(
+            params.controller, excitation_amplitude=float(amplitude),
+            excitation_until_step=int(round(ex.until_s / s.period_s))))
+    return params
 
 
 def recovery_config(s: Scenario) -> RecoveryConfig:
@@ -144,14 +154,18 @@ def servo_params_from(
 ) -> ServoParams:
     """ServoParams from the validated YAML sections (a scenario's or a foreign setup's);
     ``K_a`` (4, 4) and ``K_x`` (m, m) already expanded to matrices."""
+    J_x0 = np.asarray(c.J_x0, float)
+    from_J_x0 = isinstance(c.J_a0, str)  # "from_J_x0": formed at the desired view (step.initial_state)
     return ServoParams(
-        J_a0=np.asarray(c.J_a0, float),
-        J_x0=np.asarray(c.J_x0, float),
+        J_a0=np.zeros((4, J_x0.shape[1])) if from_J_x0 else np.asarray(c.J_a0, float),
+        J_x0=J_x0,
+        J_a0_rule="from_J_x0" if from_J_x0 else "given",
         controller=ControllerConfig(
             law=c.law,
             K_a=K_a,
             K_x=K_x,
-            k_r=None if c.k_r is None else np.asarray(c.k_r, float),
+            # joint_limit_avoidance: computed per tick by the driver from the encoders
+            k_r=np.asarray(c.k_r, float) if isinstance(c.k_r, list) else None,
             rcond=c.rcond,
             null_damping=c.null_damping,
             rate_limit=c.rate_limit,
@@ -159,7 +173,8 @@ def servo_params_from(
         ),
         estimator_a=EstimatorConfig(kind=e.kind, rho=_rho(e.rho_a), W0=e.W0, min_command_norm=e.min_command_norm),
         estimator_x=EstimatorConfig(kind=e.kind, rho=_rho(e.rho_x), W0=e.W0, min_command_norm=e.min_command_norm),
-        features=FeatureConfig(origin=f.origin, angle_unit=units.angle),
+        features=FeatureConfig(origin=f.origin, angle_unit=units.angle,
+                               lambda_scale=100.0 if units.lambda_ == "percent" else 1.0),
         tracker=TrackerConfig(
             template_px=t.template_px,
             search_px=t.search_px,

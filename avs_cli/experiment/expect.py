@@ -60,6 +60,28 @@ PHASE_FIELDS: dict[str, tuple[str, str]] = {
     "tracker_losses": ("count", "ticks with at least one lost template"),
     "own_feature_moves_most": ("bool", "the motion's own feature has the largest normalised peak error"),
 }
+#: the study's phase fields (avs_cli.experiment.study_metrics; every live run has them)
+STUDY_PHASE_FIELDS: dict[str, tuple[str, str]] = {
+    "peak.shear": ("1", "largest |shear| of the fitted A (the part of A x_a leaves out)"),
+    "peak.aspect": ("1", "largest |aspect| of the fitted A (the part of A x_a leaves out)"),
+    **{f"uncompensated.{f}": (FEATURE_UNITS[f], f"peak {f} change of the view with the arm still") for f in FEATURES},
+    "uncompensated.points_px": ("px", "peak point displacement of the view with the arm still"),
+    "uncompensated.shear": ("1", "peak |shear| change of the view with the arm still"),
+    "uncompensated.aspect": ("1", "peak |aspect| change of the view with the arm still"),
+    "null_share_median": ("1", "median ‖u_null‖/‖u‖: the point (eq. 14) or redundancy term's share"),
+    "null_share_max": ("1", "largest ‖u_null‖/‖u‖ in the phase"),
+    "gain_eig_min": ("1", "smallest real part of the effective-gain eigenvalues (of J Ĵ⁺) in the phase"),
+    "gain_eig_max": ("1", "largest real part of the effective-gain eigenvalues (of J Ĵ⁺) in the phase"),
+    "lambda_loop_gain": ("1", "(J_a Ĵ_a⁺)_λλ at the phase's end: the λ loop's share of its gain"),
+    "J_a_rel_error": ("1", "‖Ĵ_a − J_a‖/‖J_a‖ at the phase's end"),
+    "J_x_rel_error": ("1", "‖Ĵ_x − J_x‖/‖J_x‖ at the phase's end"),
+    "lambda_row_ratio": ("1", "‖Ĵ_a λ row‖/‖J_a λ row‖ at the phase's end"),
+    "residual_ratio": ("1", "peak |own feature error| / its peak uncompensated change (null: a tilt)"),
+    "point_residual_ratio": ("1", "peak point error / peak uncompensated point displacement"),
+    "return_time_rel_s": ("s", "from the motion's end until the point error stays < 10 % of the "
+                               "uncompensated peak (null: never)"),
+}
+PHASE_FIELDS.update(STUDY_PHASE_FIELDS)
 #: whole-run metrics (``all.NAME``): name → (unit, meaning)
 RUN_FIELDS: dict[str, tuple[str, str]] = {
     "tracker_losses": ("count", "ticks with at least one lost template, whole run"),
@@ -78,6 +100,8 @@ RUN_FIELDS: dict[str, tuple[str, str]] = {
     "back": ("bool", "every phase ends with the view back"),
     "own_feature_moves_most": ("bool", "in every motion phase the motion's own feature moved most"),
     "return_time_s": ("s", "the longest return time of any motion phase (null if one never settles)"),
+    **{name: (unit, f"the largest over the phases: {meaning}") for name, (unit, meaning) in STUDY_PHASE_FIELDS.items()
+       if name not in ("gain_eig_min", "return_time_rel_s")},
 }
 #: the last tick of the run (``final.NAME``)
 FINAL_FIELDS: dict[str, tuple[str, str]] = {
@@ -91,7 +115,10 @@ TOP_FIELDS: dict[str, tuple[str, str]] = {
 }
 #: extra summary sections other modules register: full name → (unit, meaning). A dotted name
 #: here is looked up as that path in summary.json.
-EXTRA_FIELDS: dict[str, tuple[str, str]] = {}
+EXTRA_FIELDS: dict[str, tuple[str, str]] = {
+    "study.gain_eig_min": ("1", "smallest real part of the effective-gain eigenvalues over the run"),
+    "study.null_share_median": ("1", "median ‖u_null‖/‖u‖ over the run's moving ticks"),
+}
 AGGREGATES = ("mean", "max", "min", "std")
 OPS = ("<=", ">=", "==", "!=", "<", ">", "not in", "in")
 UNIT_WORDS = {"px": "px", "s": "s", "deg": "deg", "rad": "rad"}

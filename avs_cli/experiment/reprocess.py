@@ -140,6 +140,18 @@ def scenario_with_overrides(yaml_text: str, overrides: Iterable[str], source: st
     return scenario_from_mapping(raw, source + (" with --set" if overrides else ""))
 
 
+def check_offline_law(scenario: Scenario, source: str) -> None:
+    """Refuse the study options an offline re-run cannot honour (one line): the oracle law needs
+    the plant's true J_x at the re-run's own poses, and the joint-limit k_r the re-run's own
+    joint angles; a log holds only the recorded run's."""
+    if scenario.controller.law == "oracle_ibvs":
+        raise ScenarioError(f"{source}: controller.law oracle_ibvs uses the plant's true Jacobian, "
+                            "which a log cannot give for a re-run's poses; run it live with avs run")
+    if scenario.controller.k_r == "joint_limit_avoidance":
+        raise ScenarioError(f"{source}: controller.k_r joint_limit_avoidance needs the joint angles of the "
+                            "re-run's own motion, which a log does not have; run it live with avs run")
+
+
 def _check_not_a_reprocess_log(log: Path) -> None:
     try:
         metadata = reader.read_metadata(log)
@@ -360,6 +372,7 @@ def _reprocess_in(
     _check_not_a_reprocess_log(log)
     recorded_yaml, rec_scenario = recorded_scenario(log)
     scenario = scenario_with_overrides(recorded_yaml, overrides, f"{log} (embedded scenario)")
+    check_offline_law(scenario, f"{log} (embedded scenario)")
     params = build.servo_params(scenario)
     yaml_text = resolved_yaml(scenario)
     write_atomic(out_dir / "scenario.yaml", yaml_text)
@@ -549,6 +562,8 @@ def reprocess_many(
     scenarios = [
         scenario_with_overrides(recorded_yaml, o, f"{log} (embedded scenario)") for o in override_sets
     ]
+    for s in scenarios:
+        check_offline_law(s, f"{log} (embedded scenario)")
     params = [build.servo_params(s) for s in scenarios]
     groups: dict[str, list[int]] = {}
     for i, s in enumerate(scenarios):

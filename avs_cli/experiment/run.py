@@ -29,6 +29,7 @@ from avs_cli.experiment.scenario import Scenario, resolved_yaml
 from avs_cli.experiment.trace import Trace, TraceBuilder
 from avs_cli.experiment.scene import link_transforms, log_scene
 from avs_cli.experiment.truth import truth_step
+from avs_cli.experiment.study_metrics import StudyRecorder
 from avs_cli.logio.sinks import log_path as format_log_path
 from avs_cli.logio.sinks import open_sink
 from avs_cli.logio.records import FaultState, JointState, Tick
@@ -188,20 +189,26 @@ def _run_in(
         injector = build.fault_injector(scenario)
         image, injected = _observe_faulted(world, rng, scenario.camera.noise_std, injector, 0)
         state = initial_state(image, params)
+        study = StudyRecorder(world, scenario, state.affine, params.features)
         try:
             for k in range(n_ticks):
                 if stop.signum is not None:
                     outcome = f"interrupted at t = {k * scenario.period_s:.2f} s"
                     break
                 t0 = clock()
+                # study options: ground truth (oracle_ibvs) and the encoders (joint-limit k_r)
+                # handed to the step by name; None for the paper's laws, which see neither
+                truth, handed = study.handed_in(world, k, state, params, rad_per_unit)
                 if timer is None:
-                    state, step = servo_step(state, image, params)
+                    state, step = servo_step(state, image, params, **handed)
                 else:  # the same composition servo_step is made of, timed in its two halves
                     tracked = track_image(state.tracker, image, params)
                     timer.add("tracker", clock() - t0)
-                    state, step = servo_update(state, tracked, params)
+                    state, step = servo_update(state, tracked, params, **handed)
                 t1 = clock()
-                truth = truth_step(world, k, state.affine, params.features, rad_per_unit)
+                if truth is None:
+                    truth = truth_step(world, k, state.affine, params.features, rad_per_unit)
+                study.add(world, step, truth)
                 names, position, velocity = world.joint_state()
                 tick = Tick(
                     stamp_ns=scenario.log.start_epoch_ns + k * period_ns,
@@ -250,6 +257,7 @@ def _run_in(
     summary = summarize(built, scenario, outcome) if len(trace) else {"outcome": outcome}
     if len(trace):
         summary.update(fault_summary(built, scenario, outcome))
+        summary.update(study.summary(built, summary))
     write_atomic(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     if figures and len(trace):
         for name, figure in (("affine.png", affine_figure), ("points.png", points_figure)):

@@ -633,6 +633,9 @@ def servo_step_message(tick: Tick, store: Typestore, seq: int | None = None) -> 
         points_used=int(servo.points_used),
         skip_reason=servo.skip_reason,
         safe_stop_reason=servo.safe_stop_reason,
+        shear=float(servo.shear),
+        aspect=float(servo.aspect),
+        null_share=float(servo.null_share),
     )
     return step_msg
 
@@ -734,4 +737,8 @@ def servo_step_from_message(message: Any) -> ServoStep:
         points_used=int(s.points_used),
         skip_reason=str(s.skip_reason),
         safe_stop_reason=str(s.safe_stop_reason),
+        # absent from logs written before these fields existed (their schema ends earlier)
+        shear=float(getattr(s, "shear", 0.0)),
+        aspect=float(getattr(s, "aspect", 0.0)),
+        null_share=float(getattr(s, "null_share", 0.0)),
     )

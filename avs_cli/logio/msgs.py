@@ -350,6 +350,9 @@ uint8[] tracker_status      # per template: 0 held, 1 lost by score, 2 lost by a
 uint32 points_used          # points the affine fit used at k [1]
 string skip_reason          # why the estimator skipped: "", lost, reacquired, degenerate, stopped
 string safe_stop_reason     # "" while running; the monitor's stop reason from the stop on
+float64 shear               # the part of A that x_a leaves out: s/lambda, A = [[p,q],[-q,p]] + [[r,s],[s,-r]] [1]
+float64 aspect              # likewise r/lambda (x stretched against y) [1]
+float64 null_share          # |u_null| / |u|: the point (eq. 14) or redundancy (eqs. 5, 13) term's share [1]
 """
 
 FAULT_STATE_TYPE: Final = "avs_msgs/msg/FaultState"

@@ -185,7 +185,7 @@ class World:
 
     def __init__(self, config: SimConfig) -> None:
         arm = config.arm
-        if arm.locked_joint not in PA10_JOINTS:
+        if arm.locked_joint not in PA10_JOINTS and arm.locked_joint != "none":  # none: all seven
             raise SimError(
                 f"locked_joint {arm.locked_joint!r} is not one of {', '.join(PA10_JOINTS)}"
             )
