@@ -52,7 +52,14 @@ def compare_command(
         Path | None, typer.Option("--out", "-o", help="Output folder [default: results/<scenario>/compare-<time>].")
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
-    extra: Annotated[list[Path] | None, typer.Argument(hidden=True)] = None,
+    extra: Annotated[
+        list[Path] | None,
+        typer.Argument(
+            metavar="GAIN_FILE",
+            help="More gain files: the ones after --gains A.yaml (so `--gains A.yaml B.yaml` works).",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Compare gain sets: closed-loop runs of the same scenario and seed in parallel worker
     processes (local, or on Dask with --executor dask), or (--offline LOG) open-loop re-runs

@@ -36,9 +36,15 @@ def inspect(
     scenario: Annotated[
         bool, typer.Option("--scenario", help="Print only the embedded scenario YAML (re-runnable).")
     ] = False,
+    as_json: Annotated[
+        bool,
+        typer.Option("--json", help="Print the report as one JSON object (schema avs.inspect/1, see docs/outputs.md)."),
+    ] = False,
 ) -> None:
-    """What a log holds: format, duration, topics with counts and rates, the embedded scenario
-    and its key parameters, and how the run ended."""
+    """What a log holds: format, duration, topics, scenario, how the run ended.
+
+    Topics come with counts and rates, the embedded scenario with its key parameters;
+    --json prints the same as one JSON object for scripts (like `mcap info`)."""
     from rich.table import Table
 
     from avs_cli.experiment.inspect import inspect_log  # lazy (see avs_cli.cli)
@@ -46,6 +52,13 @@ def inspect(
     report = inspect_log(_existing(log))
     if scenario:
         typer.echo(report.scenario_yaml, nl=not report.scenario_yaml.endswith("\n"))
+        return
+    if as_json:
+        import json
+
+        from avs_cli.experiment.inspect import report_json
+
+        typer.echo(json.dumps(report_json(report), indent=2))
         return
     out.print(f"[bold]{report.path}[/]: {report.format}, {report.duration_s:.3f} s simulated")
     out.print(f"run ended: [bold]{report.ended}[/] ({report.ended_detail})")

@@ -48,6 +48,12 @@ def run(
         typer.Option("--storage", metavar="mcap|sqlite3",
                      help="ROS 2 bag storage (scenario field log.storage) [default: mcap]."),
     ] = None,
+    duration: Annotated[
+        Optional[float],
+        typer.Option("--duration", metavar="S", min=0.0,
+                     help="Run only S seconds of simulated time; target motions that end later are "
+                          "dropped (one line says which)."),
+    ] = None,
 ) -> None:
     """Run a scenario closed loop: pybullet eye-in-hand simulation through the whole tracker ->
     features -> estimator -> controller pipeline. Writes the log (log.mcap, log_rosbag2/ or
@@ -65,7 +71,15 @@ def run(
     overrides = list(set_ or [])
     overrides += [f"log.format={log_format}"] if log_format is not None else []
     overrides += [f"log.storage={storage}"] if storage is not None else []
-    s = load_scenario(scenario, overrides)
+    if duration is None:
+        s = load_scenario(scenario, overrides)
+    else:
+        from avs_cli.experiment.starter import shortened
+
+        s, dropped = shortened(scenario, overrides, duration)
+        if dropped:
+            typer.echo(f"avs: --duration {duration:g}: dropped {len(dropped)} motion(s) that end later: "
+                       + ", ".join(dropped), err=True)
     if out_dir is None:
         run_id = dt.datetime.now().strftime("%Y%m%d-%H%M%S") + f"-seed{s.seed}"
         out_dir = Path("results") / s.name / run_id

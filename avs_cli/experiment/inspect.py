@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Final
 from typing import Any
 
 import yaml
@@ -19,6 +20,8 @@ from avs_cli.logio.convert import TOPIC_SERVO_STEP, TOPICS
 from avs_cli.logio.reader import LogSummary, read_scenario_yaml, summarize
 
 _NS_PER_S = 1e9
+#: The ``schema`` value of ``avs inspect --json``; bumped when a key changes meaning or goes.
+JSON_SCHEMA: Final = "avs.inspect/1"
 
 #: (label, path in the scenario mapping) of the parameters ``avs inspect`` shows.
 KEY_PARAMETERS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -132,3 +135,37 @@ def inspect_log(path: str | Path) -> LogReport:
         ended_detail=detail,
         scenario_yaml=scenario_yaml,
     )
+
+
+def report_json(report: LogReport) -> dict[str, Any]:
+    """``avs inspect --json``: the report as one JSON object (schema ``avs.inspect/1``).
+
+    Keys (stable; new keys may be added, none removed or changed in meaning without a new
+    schema value):
+
+    - ``schema`` (str): ``"avs.inspect/1"``
+    - ``path`` (str): the log as given; ``format`` (str): ``mcap``, ``rosbag2`` or ``rosbag1``
+    - ``duration_s`` (float): last minus first message stamp [s, simulated time]
+    - ``ticks`` (int): control ticks in the log (``/avs/step`` messages)
+    - ``ended`` (str): ``complete``, ``ended early`` or ``truncated``; ``ended_detail`` (str)
+    - ``scenario`` (object): ``name`` (str) and ``parameters`` (object: ``law``, ``K_a``,
+      ``K_x``, ``estimator``, ``null damping``, ``rate limit``, ``period_s``, ``duration_s``,
+      ``seed`` as the embedded scenario gives them, ``null`` if absent)
+    - ``topics`` (array, log order): ``topic`` (str), ``type`` (str, e.g.
+      ``sensor_msgs/msg/Image``), ``messages`` (int), ``rate_hz`` (float [Hz] or ``null``
+      for fewer than two messages)
+    """
+    return {
+        "schema": JSON_SCHEMA,
+        "path": str(report.path),
+        "format": report.format,
+        "duration_s": report.duration_s,
+        "ticks": report.ticks,
+        "ended": report.ended,
+        "ended_detail": report.ended_detail,
+        "scenario": {"name": report.scenario_name, "parameters": report.parameters},
+        "topics": [
+            {"topic": t.topic, "type": t.msgtype, "messages": t.message_count, "rate_hz": t.rate_hz}
+            for t in report.topics
+        ],
+    }
