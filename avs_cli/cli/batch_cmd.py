@@ -10,11 +10,12 @@ from typing import Annotated, Optional
 import typer
 
 from avs_cli.cli import app
-from avs_cli.cli.common import console, expected_errors, out
+from avs_cli.cli.common import console, expected_errors
 
 
 def _say(text: str) -> None:
-    out.print(text, markup=False, highlight=False)
+    """A plain line on stdout: no markup, no wrapping (lists are read by scripts too)."""
+    typer.echo(text)
 
 
 def _fmt_eta(seconds: float | None) -> str:
