@@ -61,7 +61,7 @@ def estimator_update_batch(
 
 
 def pinv_damped_batch(
-    M: np.ndarray, mu: np.ndarray, rcond: np.ndarray, scale: np.ndarray | float = 0.0
+    M: np.ndarray, mu: np.ndarray | float, rcond: np.ndarray | float, scale: np.ndarray | float = 0.0
 ) -> np.ndarray:
     """K pseudo-inverses (K, b, a) of M (K, a, b) through one stacked SVD.
 

@@ -21,6 +21,7 @@ import dataclasses
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -124,7 +125,7 @@ class Stacked:
 
 
 def _record(seg: Segment, t: int, col: int) -> ServoStep:
-    changes: dict[str, object] = {
+    changes: dict[str, Any] = {
         "J_a_hat": seg.J_a[t][col], "J_x_hat": seg.J_x[t][col],
         "command": seg.command[t][col], "command_applied": seg.applied[t][col],
     }
@@ -211,7 +212,7 @@ class StackedGroup:
         self.mu = np.array([c.null_damping for c in ctl])
         self.rate = np.array([c.rate_limit for c in ctl])
         self.clip = np.array([c.limit_mode == "clip" for c in ctl])
-        self.monitor = getattr(first, "monitor", None)
+        self.monitor: Any = getattr(first, "monitor", None)
         self.monitoring = bool(getattr(self.monitor, "enabled", False))
         self.masked = bool(getattr(getattr(first, "recovery", None), "masked_features", False))
         self.clipped_ticks = np.array([getattr(states[i].monitor, "clipped_ticks", 0) if self.monitoring else 0
@@ -307,7 +308,7 @@ class StackedGroup:
     def _state(self, col: int, stop: str = "", step: int = -1) -> ServoState:
         """Set ``col``'s ServoState after the last tick (to go on alone, or as the probe)."""
         probe = self.probe
-        changes: dict[str, object] = {
+        changes: dict[str, Any] = {
             "est_a": EstimatorState(J_hat=self.J_a[col], W=self.W_a[col]),
             "est_x": EstimatorState(J_hat=self.J_x[col], W=self.W_x[col]),
             "u_applied_prev": probe.u_applied_prev if self.u_prev is None else self.u_prev[col],
@@ -328,7 +329,7 @@ class StackedGroup:
         for col in np.flatnonzero(leaving):
             i = self.members[col]
             self.stretches[col].end = last  # its record at k carries its own stop reason
-            own = _record(self.segment, last, col)
+            own = _record(self.segment, last, int(col))
             if hasattr(own, "safe_stop_reason") and states[col].monitor.stop_reason:
                 own = dataclasses.replace(own, safe_stop_reason=states[col].monitor.stop_reason)
             self.histories[i].single().append(own)

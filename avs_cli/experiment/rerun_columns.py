@@ -40,7 +40,13 @@ from typing import Any, Final
 import numpy as np
 
 from avs_cli.experiment.scenario import Scenario
-from avs_cli.logio.convert import TOPIC_IMAGE, TOPIC_JOINT_STATES, TOPIC_SERVO_STEP, TOPIC_TF, TOPIC_TRUTH_STEP
+from avs_cli.logio.convert import (
+    TOPIC_IMAGE,
+    TOPIC_JOINT_STATES,
+    TOPIC_SERVO_STEP,
+    TOPIC_TF,
+    TOPIC_TRUTH_STEP,
+)
 from avs_cli.logio.records import Tick
 
 #: Ticks per send_columns call (a 512x512 block of 256 images: 64 MiB).
@@ -57,7 +63,7 @@ DESIRED_RGB: Final = (40, 120, 255)
 IMAGE_PLANE_M: Final = 0.4
 
 
-def blueprint(rr: Any) -> Any:  # noqa: ANN401 - rerun's types
+def blueprint(rr: Any) -> Any:
     """Image with overlays and the 3-D view on the left; features, point errors, commands on
     the right."""
     rrb = rr.blueprint
@@ -68,7 +74,7 @@ def blueprint(rr: Any) -> Any:  # noqa: ANN401 - rerun's types
                 rrb.Spatial3DView(name="3-D: camera, image, target", origin="world"),
             ),
             rrb.Vertical(
-                rrb.Grid(*(rrb.TimeSeriesView(name=n, origin=f"features", contents=[f"features/{n}",
+                rrb.Grid(*(rrb.TimeSeriesView(name=n, origin="features", contents=[f"features/{n}",
                                                                                   f"features/desired/{n}"])
                            for n in FEATURE_NAMES)),
                 rrb.TimeSeriesView(name="point errors [px]", origin="errors"),
@@ -111,7 +117,7 @@ def log_static(rr: Any, recording: Any, scenario: Scenario, scenario_yaml: str, 
 class ColumnWriter:
     """Gathers ticks and sends each entity's block as one ``send_columns`` call."""
 
-    def __init__(self, rr: Any, recording: Any, topics: frozenset[str]) -> None:  # noqa: ANN401
+    def __init__(self, rr: Any, recording: Any, topics: frozenset[str]) -> None:
         self.rr, self.recording, self.topics = rr, recording, topics
         self.ticks: list[Tick] = []
         self.t_s: list[float] = []
@@ -122,7 +128,7 @@ class ColumnWriter:
         if len(self.ticks) >= BLOCK_TICKS:
             self.flush()
 
-    def _send(self, entity: str, columns: Any) -> None:  # noqa: ANN401
+    def _send(self, entity: str, columns: Any) -> None:
         self.rr.send_columns(entity, indexes=self._indexes, columns=columns, recording=self.recording)
 
     def _scalars(self, entity: str, values: np.ndarray) -> None:
@@ -135,7 +141,7 @@ class ColumnWriter:
         size = int(np.prod(stack.shape[1:]))
         self._send(entity, self.rr.Scalars.columns(scalars=stack.reshape(-1).astype(float)).partition([size] * T))
 
-    def flush(self) -> None:  # noqa: C901 - one block per topic
+    def flush(self) -> None:
         if not self.ticks:
             return
         rr, ticks, topics = self.rr, self.ticks, self.topics

@@ -6,9 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
-
 from testkit import one_line_error
+from typer.testing import CliRunner
 
 from avs_cli.cli import app
 
@@ -59,7 +58,7 @@ def test_two_sinks_get_the_same_recording_columns_and_static_things_once(tiny_lo
     matrix = np.asarray(pinhole[0].column("Pinhole:image_from_camera").to_pylist()[0]).reshape(-1)
     focal = 0.5 * scenario.camera.height_px / math.tan(math.radians(scenario.camera.fov_deg) / 2.0)
     assert focal in [pytest.approx(v) for v in matrix]  # the true camera model, for the viewer
-    text = [rb for e, _, rb in a if e == "/scenario"][0].column("TextDocument:text").to_pylist()[0]
+    text = next(rb for e, _, rb in a if e == "/scenario").column("TextDocument:text").to_pylist()[0]
     assert f"name: {scenario.name}" in str(text)
 
 
