@@ -61,16 +61,20 @@ def estimator_update_batch(
 
 
 def pinv_damped_batch(
-    M: np.ndarray, mu: np.ndarray | float, rcond: np.ndarray | float, scale: np.ndarray | float = 0.0
+    M: np.ndarray, mu: np.ndarray | float, rcond: np.ndarray | float, scale: np.ndarray | float = 0.0,
+    singular_out: list[np.ndarray] | None = None,
 ) -> np.ndarray:
     """K pseudo-inverses (K, b, a) of M (K, a, b) through one stacked SVD.
 
     Per set: singular values below ``rcond * max(s_max, scale)`` count as zero; the others
     are inverted as 1/s (``mu`` = 0: :func:`~avs_cli.core.linalg.pinv_truncated`) or damped,
     s/(s² + μ²) (μ > 0: :func:`~avs_cli.core.linalg.pinv_damped`, (MᵀM + μ²I)⁻¹Mᵀ). A matrix
-    that is all zero (s_max ≤ the smallest normal float) inverts to zeros.
+    that is all zero (s_max ≤ the smallest normal float) inverts to zeros. ``singular_out``:
+    a list the singular values (K, q), largest first, are appended to (for a condition number).
     """
     U, s, Vt = np.linalg.svd(M, full_matrices=False)  # (K, a, q), (K, q), (K, q, b)
+    if singular_out is not None:
+        singular_out.append(s)
     mu = np.broadcast_to(np.asarray(mu, float), s.shape[:1])
     rcond = np.broadcast_to(np.asarray(rcond, float), s.shape[:1])
     scale = np.broadcast_to(np.asarray(scale, float), s.shape[:1])
@@ -94,16 +98,18 @@ def control_eq14_batch(
     rcond: np.ndarray,
     mu: np.ndarray,
     terms: bool = False,
+    singular_out: list[np.ndarray] | None = None,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Eq. (14) for K sets: u = Ĵ_a⁺ K_a e_a + N_a {Ĵ_x N_a}⁺ {K_x e_x - Ĵ_x Ĵ_a⁺ K_a e_a},
     N_a = I - Ĵ_a⁺ Ĵ_a; {Ĵ_x N_a}⁺ truncated relative to ‖Ĵ_x‖_F and damped by μ.
 
     ``J_a`` (K, 4, n), ``J_x`` (K, m, n), ``e_a`` = x_ad - x_a (4,), ``e_x`` = x_d - x (m,),
     ``K_a`` (K, 4, 4), ``K_x`` (K, m, m), ``rcond``, ``mu`` (K,). Returns u (K, n), with
-    ``terms`` (u, u_null): u_null (K, n) the point term N_a {Ĵ_x N_a}⁺ {...}.
+    ``terms`` (u, u_null): u_null (K, n) the point term N_a {Ĵ_x N_a}⁺ {...}. ``singular_out``
+    gets Ĵ_a's singular values (:func:`pinv_damped_batch`).
     """
     n = J_a.shape[2]
-    J_a_pinv = pinv_damped_batch(J_a, 0.0, rcond)  # (K, n, 4)
+    J_a_pinv = pinv_damped_batch(J_a, 0.0, rcond, singular_out=singular_out)  # (K, n, 4)
     N_a = np.eye(n) - J_a_pinv @ J_a  # (K, n, n)
     u_a = (J_a_pinv @ (K_a @ e_a)[..., None])[..., 0]  # (K, n)
     M = J_x @ N_a  # (K, m, n)
@@ -127,12 +133,13 @@ def redundancy_term_batch(J: np.ndarray, k_r: np.ndarray, rcond: np.ndarray) -> 
 
 
 def control_eq13_batch(
-    J_a: np.ndarray, e_a: np.ndarray, K_a: np.ndarray, k_r: np.ndarray, rcond: np.ndarray
+    J_a: np.ndarray, e_a: np.ndarray, K_a: np.ndarray, k_r: np.ndarray, rcond: np.ndarray,
+    singular_out: list[np.ndarray] | None = None,
 ) -> np.ndarray:
     """Eq. (13) for K sets: u = Ĵ_a⁺ K_a e_a + (I - Ĵ_a⁺ Ĵ_a) k_r. ``J_a`` (K, 4, n),
     ``e_a`` (4,), ``K_a`` (K, 4, 4), ``k_r`` (K, n), ``rcond`` (K,). Returns u (K, n)."""
     n = J_a.shape[2]
-    J_a_pinv = pinv_damped_batch(J_a, 0.0, rcond)
+    J_a_pinv = pinv_damped_batch(J_a, 0.0, rcond, singular_out=singular_out)
     N_a = np.eye(n) - J_a_pinv @ J_a
     return (J_a_pinv @ (K_a @ e_a)[..., None])[..., 0] + (N_a @ k_r[..., None])[..., 0]
 
@@ -170,13 +177,15 @@ def limit_command_batch(
 
 def monitor_stops_batch(
     u: np.ndarray, J_a: np.ndarray, J_x: np.ndarray, clipped_ticks: np.ndarray, clipped_streak_ticks: int,
-    max_condition: float,
+    max_condition: float, J_a_singular: np.ndarray | None = None,
 ) -> np.ndarray:
     """The divergence monitor's checks on K commands and estimates (K,) of reason words, ""
     where none holds, the first that holds otherwise: ``non_finite`` (u, Ĵ_a or Ĵ_x holds NaN
     or ±inf), ``clipped_streak`` (the limit cut u at ``clipped_streak_ticks`` ticks in a row,
     0 = off), ``ill_conditioned`` (cond Ĵ_a > ``max_condition``, 0 = off). ``u`` (K, n),
-    ``J_a`` (K, 4, n), ``J_x`` (K, m, n), ``clipped_ticks`` (K,) the streak including this tick."""
+    ``J_a`` (K, 4, n), ``J_x`` (K, m, n), ``clipped_ticks`` (K,) the streak including this tick;
+    ``J_a_singular`` (K, 4): Ĵ_a's singular values if known (the control law's SVD), so the
+    condition number s_max / s_min needs no second SVD."""
     finite = np.isfinite(u).all(axis=1) & np.isfinite(J_a).all(axis=(1, 2)) & np.isfinite(J_x).all(axis=(1, 2))
     reasons = np.full(len(u), "", dtype=object)
     if clipped_streak_ticks > 0:
@@ -185,7 +194,14 @@ def monitor_stops_batch(
         ill = np.zeros(len(u), bool)
         ok = finite & (reasons == "")
         if np.any(ok):
-            ill[ok] = np.linalg.cond(J_a[ok]) > max_condition
+            if J_a_singular is not None:
+                s = J_a_singular[ok]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    cond = s[:, 0] / s[:, -1]
+                cond = np.where(np.isnan(cond) & ~np.isnan(s).any(axis=1), np.inf, cond)  # as np.linalg.cond
+            else:
+                cond = np.linalg.cond(J_a[ok])
+            ill[ok] = cond > max_condition
         reasons[ill] = "ill_conditioned"
     reasons[~finite] = "non_finite"
     return reasons

@@ -270,11 +270,12 @@ class StackedGroup:
         x_d = np.asarray(record.points_desired, float).reshape(-1)
         e_a = AFFINE_DESIRED - x_a
         e_x = x_d - x_ctrl
+        singular: list[np.ndarray] = []  # Ĵ_a's singular values from the law's SVD (the monitor's cond)
         if self.law == "eq14":
             u_k, u_null = batch.control_eq14_batch(J_a, J_x, e_a, e_x, self.K_a, self.K_x, self.rcond, self.mu,
-                                                   terms=True)
+                                                   terms=True, singular_out=singular)
         elif self.law == "eq13":
-            u_k = batch.control_eq13_batch(J_a, e_a, self.K_a, self.k_r, self.rcond)
+            u_k = batch.control_eq13_batch(J_a, e_a, self.K_a, self.k_r, self.rcond, singular_out=singular)
             u_null = batch.redundancy_term_batch(J_a, self.k_r, self.rcond)
         else:
             u_k = batch.control_eq5_batch(J_x, x_ctrl, x_d, self.K_x, self.k_r, self.rcond)
@@ -286,7 +287,7 @@ class StackedGroup:
         if self.monitoring and not hold_all:
             clipped_ticks = np.where(limited, clipped_ticks + 1, 0)
             stops = batch.monitor_stops_batch(u_k, J_a, J_x, clipped_ticks, self.monitor.clipped_streak_ticks,
-                                              self.monitor.max_condition)
+                                              self.monitor.max_condition, singular[0] if singular else None)
         hold = np.full(len(self.members), hold_all) | (stops != "")
         if np.any(hold):
             u_k = np.where(hold[:, None], 0.0, u_k)
