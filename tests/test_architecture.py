@@ -59,4 +59,11 @@ def test_the_servo_step_signature_takes_only_an_image_and_its_own_state():
 
     from avs_cli.core.step import servo_step
 
-    assert list(inspect.signature(servo_step).parameters) == ["state", "image", "params", "applied_prev"]
+    parameters = inspect.signature(servo_step).parameters
+    assert list(parameters)[:4] == ["state", "image", "params", "applied_prev"]
+    # The study's two named inputs from outside (issue 12), keyword-only and None by default:
+    # the oracle baseline's TRUE J_x (ground truth, used by controller.law oracle_ibvs only)
+    # and a redundancy vector from the arm's encoders. Nothing else may be added.
+    extra = {name: p for name, p in parameters.items() if name not in list(parameters)[:4]}
+    assert set(extra) == {"J_x_true", "k_r"}
+    assert all(p.kind is inspect.Parameter.KEYWORD_ONLY and p.default is None for p in extra.values())

@@ -214,6 +214,7 @@ def servo_step(
     image: np.ndarray,
     params: ServoParams,
     applied_prev: np.ndarray | None = None,
+    *,
     J_x_true: np.ndarray | None = None,
     k_r: np.ndarray | None = None,
 ) -> tuple[ServoState, ServoStep]:
@@ -236,6 +237,7 @@ def servo_update(
     tracked: Tracked,
     params: ServoParams,
     applied_prev: np.ndarray | None = None,
+    *,
     J_x_true: np.ndarray | None = None,
     k_r: np.ndarray | None = None,
 ) -> tuple[ServoState, ServoStep]:

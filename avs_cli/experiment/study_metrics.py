@@ -186,7 +186,8 @@ def study_summary(rows: dict[str, np.ndarray], trace: Trace, scenario: Scenario,
         entry["lambda_loop_gain"] = float(G_end[2, 2])
         entry["J_a_rel_error"] = _rel(rows["J_a_hat"][end], rows["J_a"][end])
         entry["J_x_rel_error"] = _rel(rows["J_x_hat"][end], rows["J_x"][end])
-        entry["lambda_row_ratio"] = float(np.linalg.norm(rows["J_a_hat"][end][2]) / np.linalg.norm(rows["J_a"][end][2]))
+        true_row = float(np.linalg.norm(rows["J_a"][end][2]))
+        entry["lambda_row_ratio"] = float(np.linalg.norm(rows["J_a_hat"][end][2])) / true_row if true_row > 0.0 else None
         pe = trace.point_error_px[sel]
         entry["point_residual_ratio"] = float(pe.max() / un_pts) if un_pts > 0.0 else None
         if ph.motion is not None:

@@ -1,0 +1,60 @@
+"""``avs study``: the study of issue 12 (the sweeps in scenarios/study/) and its results page."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from avs_cli.cli import app
+from avs_cli.cli.common import expected_errors, out
+
+COMMAND = "avs study"
+
+
+@app.command("study")
+@expected_errors
+def study_command(
+    study_dir: Annotated[Path, typer.Option("--sweeps", help="The folder of the study's sweep files.")] = Path(
+        "scenarios/study"),
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Where the page goes (the runs under runs/).")] = Path(
+        "results/study"),
+    reduced: Annotated[bool, typer.Option(
+        "--reduced", help="Fewer seeds, 160x160 images, every time halved; the page says so.")] = False,
+    only: Annotated[Optional[list[str]], typer.Option(
+        "--only", help="Run only these sections (central, baselines, nullspace, adaptation, statistics, "
+                       "seventh); repeatable.")] = None,
+    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Runs at a time [default: the cores].")] = None,
+    executor: Annotated[str, typer.Option("--executor", "-e", metavar="local|dask",
+                                          help="Where the runs go (as for avs batch).")] = "local",
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", metavar="ADDRESS",
+                                                     help="An existing Dask cluster (implies --executor dask).")] = None,
+    reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from OUT/runs/ without re-running.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No per-run lines.")] = False,
+) -> None:
+    """The study of issue 12: central case, fair baselines, the null-space task, adaptation,
+    statistics and the seventh joint, each a sweep in scenarios/study/; writes OUT/README.md
+    with tables (mean ± std, worst seed), figures and the fingerprint. Run it from the
+    repository root."""
+    from avs_cli.experiment.executor import make_executor  # lazy (see avs_cli.cli)
+    from avs_cli.experiment.study import SECTIONS, make_study_page
+
+    known = [s for s, _, _ in SECTIONS]
+    for name in only or []:
+        if name not in known:
+            raise typer.BadParameter(f"--only {name}: the sections are {', '.join(known)}")
+
+    def finished(row: dict, counts: object) -> None:
+        if not quiet:
+            print(f"[{getattr(counts, 'done', '?')}/{getattr(counts, 'total', '?')}] {row['target']} {row['label']} "
+                  f"s{row['seed']}: {row['status']}, {row['wall_s']:.1f} s", flush=True)
+
+    kind = "dask" if scheduler is not None else executor
+    if reuse:
+        page = make_study_page(study_dir, out_dir, None, reduced, reuse=True, command=COMMAND, only=only or ())
+    else:
+        with make_executor(kind, jobs, scheduler) as engine:
+            page = make_study_page(study_dir, out_dir, engine, reduced, command=COMMAND, only=only or (),
+                                   on_finish=finished)
+    out.print(f"page: {page}")

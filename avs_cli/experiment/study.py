@@ -1,0 +1,286 @@
+"""The study of issue 12 (``avs study``): the sweeps under ``scenarios/study/`` run through the
+batch seam, and ``results/study/README.md`` written from their indexes and run summaries.
+
+Sections, one sweep each: the central case (tilts, with and without the paper's gain
+scheduling), fair baselines, the null-space task (μ, eq. (13) vs eq. (14)), adaptation,
+statistics (seeds × noise × latency) and the seventh joint. Every table cell is the mean ± std
+over the parameter set's seeds and, in brackets, the worst seed (the largest error, the smallest
+gain eigenvalue); the study's measurements are defined in :mod:`~avs_cli.experiment.study_metrics`.
+
+A *reduced* study (:func:`reduce_plan`, ``avs study --reduced``) runs the same sweeps with fewer
+seeds, at low resolution and on a time-compressed path (every time halved: the target moves
+twice as fast), and says so at the top of the page; its numbers are a first look, not the study.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import shutil
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from avs_cli.errors import ScenarioError
+
+STUDY_DIR = Path("scenarios/study")
+RUNS_DIR = "runs"
+#: (sweep file stem, section title, what the section asks)
+SECTIONS = (
+    ("central", "1. The central case: tilts, with and without gain scheduling",
+     "The target tilts about the image x, y and diagonal axes (§3.1 case (c)). Scheduled: the paper's "
+     "K_a = diag(0.03, 0.03, 0.8, 1.5), K_x = 0.001; unscheduled: 0.1 for every feature."),
+    ("baselines", "2. Fair baselines",
+     "eq. (5) and eq. (14) from the same initial guess (Ĵ_a(0) = M Ĵ_x(0)), the oracle (TRUE J_x from the "
+     "simulation: ground truth, a reference, not an uncalibrated method), each with the same rate limit and "
+     "damping (0.25 deg/tick, μ = 5) or none for all."),
+    ("nullspace", "3. Does the null-space task matter?",
+     "μ of eq. (14)'s damped {Ĵ_x N_a}⁺ from 0 to 100, and eq. (13) (no point task), on the paper path."),
+    ("adaptation", "4. Adaptation", "RLS and ρ, W0, λ in percent, a short excitation before the target moves."),
+    ("statistics", "5. Statistics", "eq. (5) vs eq. (14) over seeds, noise σ = 0, 2, 5 and latency 0, 1 frames."),
+    ("seventh", "7. The seventh joint", "S3 locked (the paper) against all seven joints, with and without "
+                                         "joint-limit avoidance."),
+)
+#: table columns: (header, how to read it from a summary, worst = "max" | "min")
+COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("peak point error [px]", "all.peak_point_error_px", "max"),
+    ("point residual ratio", "all.point_residual_ratio", "max"),
+    ("null share (median)", "study.null_share_median", "max"),
+    ("min Re eig(J Ĵ⁺)", "study.gain_eig_min", "min"),
+    ("‖Ĵ_a−J_a‖/‖J_a‖ end", "end.J_a_rel_error", "max"),
+    ("Ĵ_a λ row / J_a λ row end", "end.lambda_row_ratio", "max"),
+    ("clipped ticks", "all.commands_clipped", "max"),
+    ("return time [s]", "all.return_time_s", "max"),
+)
+REDUCED_SEEDS = {"statistics": 2}
+REDUCED_DEFAULT_SEEDS = 1
+REDUCED_TIME_SCALE = 0.5
+REDUCED_SET = {"camera.width_px": 160, "camera.height_px": 160, "tracker.template_px": 11,
+               "tracker.search_px": 6, "tracker.min_marker_area_px": 4}
+
+
+def _time_scaled(raw: dict, scale: float) -> dict:
+    out = json.loads(json.dumps(raw))
+    out["duration_s"] = float(out["duration_s"]) * scale
+    for m in out.get("target", {}).get("motions", []) or []:
+        m["start_s"] = float(m["start_s"]) * scale
+        m["end_s"] = float(m["end_s"]) * scale
+    ex = (out.get("controller") or {}).get("excitation")
+    if isinstance(ex, dict):
+        ex["until_s"] = float(ex["until_s"]) * scale
+    return out
+
+
+def reduce_plan(plan: Any, stem_of: Callable[[Any], str]) -> Any:
+    """The plan with fewer seeds, low resolution and every time halved (module docstring)."""
+    from avs_cli.experiment.scenario import apply_override, scenario_from_mapping
+
+    targets = []
+    for target in plan.targets:
+        keep = REDUCED_SEEDS.get(stem_of(target), REDUCED_DEFAULT_SEEDS)
+        seeds = sorted({r.seed for r in target.runs})[:keep]
+        runs = []
+        for r in target.runs:
+            if r.seed not in seeds:
+                continue
+            raw = _time_scaled(r.scenario, REDUCED_TIME_SCALE)
+            for k, v in REDUCED_SET.items():
+                apply_override(raw, f"{k}={json.dumps(v)}")
+            scenario_from_mapping(raw, f"{r.source} (reduced)")  # still valid
+            runs.append(dataclasses.replace(r, scenario=raw, overrides=r.overrides + ("(reduced)",)))
+        targets.append(dataclasses.replace(target, runs=tuple(runs)))
+    return dataclasses.replace(plan, targets=tuple(targets))
+
+
+# ---- reading the runs -----------------------------------------------------------------------
+
+
+def _value(summary: dict | None, name: str) -> Any:
+    from avs_cli.experiment import expect
+
+    if summary is None:
+        return None
+    if name.startswith("end."):
+        ph = summary.get("phases") or []
+        return ph[-1].get(name[4:]) if ph else None
+    return expect.metric_value(summary, name, expect.PhaseKeys({}))
+
+
+def _cell(values: Sequence[Any], worst: str, digits: int = 3) -> str:
+    nums = [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)
+            and math.isfinite(float(v))]
+    if not nums:
+        return "–"
+    missing = len(values) - len(nums)
+    fmt = f"{{:.{digits}g}}"
+    if len(nums) == 1:
+        text = fmt.format(nums[0])
+    else:
+        w = max(nums) if worst == "max" else min(nums)
+        text = f"{fmt.format(np.mean(nums))} ± {fmt.format(np.std(nums))} ({fmt.format(w)})"
+    return text + (f" [{missing} none]" if missing else "")
+
+
+def _groups(index: dict, batch_dir: Path) -> list[tuple[str, list[dict], list[dict | None]]]:
+    """(label, rows, summaries) per parameter set, in the sweep's order."""
+    order: list[str] = []
+    by: dict[str, list[dict]] = {}
+    for row in index["rows"]:
+        g = row["group"]
+        if g not in by:
+            order.append(g)
+            by[g] = []
+        by[g].append(row)
+    out = []
+    for g in order:
+        rows = by[g]
+        sums = []
+        for r in rows:
+            p = batch_dir / r["run_dir"] / "summary.json" if r.get("run_dir") else None
+            sums.append(json.loads(p.read_text()) if p is not None and p.is_file() else None)
+        out.append((rows[0]["label"] or g, rows, sums))
+    return out
+
+
+def section_table(groups: Sequence[tuple[str, list[dict], list[dict | None]]]) -> str:
+    head = "| parameter set | runs (completed) | " + " | ".join(c[0] for c in COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (len(COLUMNS) + 2)]
+    for label, rows, sums in groups:
+        done = sum(1 for r in rows if r.get("outcome") == "completed")
+        cells = [_cell([_value(s, name) for s in sums], worst) for _, name, worst in COLUMNS]
+        lines.append(f"| {label} | {len(rows)} ({done}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def phase_table(groups: Sequence[tuple[str, list[dict], list[dict | None]]]) -> str:
+    """Per motion phase: the uncompensated change next to what the servo left (points, shear, aspect)."""
+    first = next((s for _, _, sums in groups for s in sums if s), None)
+    if first is None:
+        return ""
+    names = [p["name"] for p in first.get("phases", []) if p["name"] != "rest"]
+    lines = ["| parameter set | phase | uncompensated points [px] | point residual ratio | own-feature "
+             "residual ratio | peak |shear| (uncomp.) | peak |aspect| (uncomp.) | return time rel. [s] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for label, _, sums in groups:
+        for i, name in enumerate(names, start=1):
+            ph = [s["phases"][i] if s and len(s.get("phases", [])) > i else None for s in sums]
+
+            def col(path: str, worst: str = "max") -> str:
+                vals = []
+                for p in ph:
+                    node: Any = p
+                    for part in path.split("."):
+                        node = node.get(part) if isinstance(node, dict) else None
+                    vals.append(node)
+                return _cell(vals, worst)
+
+            lines.append(f"| {label} | {name} | {col('uncompensated.points_px')} | {col('point_residual_ratio')} | "
+                         f"{col('residual_ratio')} | {col('peak.shear')} ({col('uncompensated.shear')}) | "
+                         f"{col('peak.aspect')} ({col('uncompensated.aspect')}) | {col('return_time_rel_s')} |")
+    return "\n".join(lines)
+
+
+def residual_figure(groups: Sequence[tuple[str, list[dict], list[dict | None]]], title: str, path: Path) -> bool:
+    """Bars: each parameter set's point residual ratio per motion phase (mean, std as error bar)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    first = next((s for _, _, sums in groups for s in sums if s), None)
+    if first is None:
+        return False
+    names = [p["name"] for p in first.get("phases", []) if p["name"] != "rest"]
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(groups) * max(1, len(names)) / 2), 3.6))
+    width = 0.8 / max(1, len(groups))
+    for gi, (label, _, sums) in enumerate(groups):
+        means, stds = [], []
+        for i in range(1, len(names) + 1):
+            vals = [s["phases"][i].get("point_residual_ratio") for s in sums
+                    if s and len(s.get("phases", [])) > i]
+            vals = [v for v in vals if isinstance(v, (int, float))]
+            means.append(np.mean(vals) if vals else np.nan)
+            stds.append(np.std(vals) if vals else 0.0)
+        x = np.arange(len(names)) + gi * width
+        ax.bar(x, means, width, yerr=stds, label=label)
+    ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    ax.set_xticks(np.arange(len(names)) + 0.4 - width / 2, [n.split(":")[0] for n in names])
+    ax.set_ylabel("peak point error / uncompensated")
+    ax.set_title(title, fontsize=9)
+    ax.set_yscale("log")
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def page(sections: Sequence[tuple[str, str, str, list, str]], reduced: bool, command: str) -> str:
+    lines = ["# The study of issue 12: the paper's claim tested the way a reviewer would", ""]
+    if reduced:
+        lines += ["> **REDUCED RUN.** These numbers come from `avs study --reduced`: "
+                  f"{REDUCED_DEFAULT_SEEDS} seed per parameter set ({REDUCED_SEEDS.get('statistics')} for the statistics), "
+                  f"160x160 images and every time multiplied by {REDUCED_TIME_SCALE} (the target moves "
+                  f"{1 / REDUCED_TIME_SCALE:g} times as fast). A first look, not the study; the full study is "
+                  "`avs study` (every seed, 512x512, the paths as written).", ""]
+    lines += [f"Made by `{command}` from the sweeps in `scenarios/study/`. Cells: mean ± std over seeds "
+              "(the worst seed in brackets); one number when there is one run. Definitions: "
+              "`avs_cli/experiment/study_metrics.py`; the point residual ratio is the peak point error over "
+              "the peak displacement the view would have had with the arm still (0 perfect, 1 = the arm did "
+              "nothing); min Re eig(J Ĵ⁺) ≤ 0 is a loop direction that does not converge.", ""]
+    for title, blurb, table, figure, extra in sections:
+        lines += [f"## {title}", "", blurb, "", table, ""]
+        if extra:
+            lines += [extra, ""]
+        if figure:
+            lines += [f"![{title}]({figure})", ""]
+    return "\n".join(lines)
+
+
+def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduced: bool = False,
+                    reuse: bool = False, command: str = "avs study", root: Path = Path("."),
+                    only: Sequence[str] = (), on_finish: Callable[[dict, object], None] | None = None) -> Path:
+    """Run each section's sweep into ``out_dir/runs/<stem>`` (unless ``reuse``) and write
+    ``out_dir/README.md`` with its tables, figures and the fingerprint footer."""
+    from avs_cli.experiment.batch import run_batch
+    from avs_cli.experiment.fingerprint import footer, stamp
+    from avs_cli.experiment.sweep import plan
+
+    stems = [s for s, _, _ in SECTIONS if not only or s in only]
+    inputs: set[Path] = set()
+    built = []
+    for stem, title, blurb in SECTIONS:
+        if stem not in stems:
+            continue
+        sweep = Path(study_dir) / f"{stem}.yaml"
+        if not sweep.is_file():
+            raise ScenarioError(f"{sweep}: no such sweep file (the study's sweeps live in {study_dir})")
+        the_plan = plan([sweep])
+        for r in the_plan.runs:
+            inputs.update({Path(r.source).resolve(), Path(r.base).resolve()})
+        if reduced:
+            the_plan = reduce_plan(the_plan, lambda t, s=stem: s)
+        runs = out_dir / RUNS_DIR / stem
+        if not (reuse and (runs / "index.json").exists()):
+            if executor is None:
+                raise ScenarioError("avs study needs an executor to run the sweeps (or --reuse)")
+            if runs.exists():
+                shutil.rmtree(runs)
+            run_batch(the_plan, runs, executor, command=command, figures=False, keep_logs=False,
+                      on_finish=on_finish)
+        index = json.loads((runs / "index.json").read_text())
+        groups = _groups(index, runs)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        figure = f"{stem}.png" if residual_figure(groups, title, out_dir / f"{stem}.png") else ""
+        extra = phase_table(groups) if stem in ("central", "baselines") else ""
+        built.append((title, blurb, section_table(groups), figure, extra))
+    try:
+        rel = sorted(p.relative_to(Path(root).resolve()) for p in inputs)
+    except ValueError:
+        raise ScenarioError("run avs study from the repository root (the page names its inputs relative to it)") from None
+    path = out_dir / "README.md"
+    path.write_text(page(built, reduced, command + (" --reduced" if reduced else "")) + footer(stamp(rel, Path(root), command)))
+    return path

@@ -1,0 +1,19 @@
+# Issue 12, item 2: fair baselines on the paper's path. eq. (5) and eq. (14) from the SAME
+# initial guess (Ĵ_a(0) = M Ĵ_x(0), controller.J_a0: from_J_x0), and the calibrated oracle
+# (the simulation's true J_x: a ground-truth reference, not an uncalibrated method), each with
+# the same rate limit and damping (0.25 deg/tick, μ = 5; μ acts on eq. (14)'s null-space
+# inverse only: eq. (5) has none) or none for all.
+sweep: study-baselines
+description: eq5 vs eq14 from one initial guess, and the oracle, with common or no guards.
+base: ../hosoda1998.yaml
+set: {controller.J_a0: from_J_x0}
+variants:
+  - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03}}
+  - {label: eq14 paper gains, set: {controller.law: eq14}}
+  - {label: oracle K_x=0.1 (ground truth), set: {controller.law: oracle_ibvs, controller.K_x: 0.1}}
+zip:
+  controller.rate_limit: [0.25, 0.0]
+  controller.null_damping: [5.0, 0.0]
+seeds: 10
+expect:
+  - outcome in [completed, diverged]
