@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import Final
 
 import numpy as np
@@ -100,6 +101,24 @@ def tf_message(
     return w.bytes()
 
 
+@lru_cache(maxsize=64)
+def _image_marker_prefix(frame_id: str, ns: str, kind: int, scale: float, outline_color: tuple[float, ...]) -> bytes:
+    """An ImageMarker's bytes up to its ``points`` sequence, at stamp 0 (restamped per tick):
+    for one overlay they are the same every tick."""
+    w = CdrWriter()
+    w.header(0, 0, frame_id)
+    w.string(ns)
+    w.i32(0)  # id
+    w.i32(kind)
+    w.i32(0)  # action ADD
+    w.f64s((0.0, 0.0, 0.0))  # position
+    w.f32s((scale, *outline_color))  # scale, outline_color
+    w.u8(0)  # filled
+    w.f32s((0.0, 0.0, 0.0, 0.0))  # fill_color
+    w.stamp(0, 0)  # lifetime (builtin_interfaces/Duration: int32 sec, uint32 nanosec)
+    return w.bytes()
+
+
 def image_marker(
     sec: int,
     nanosec: int,
@@ -114,20 +133,15 @@ def image_marker(
     """visualization_msgs/ImageMarker (action ADD, id 0, position 0, not filled, lifetime 0
     = forever) with ``points_xy`` (N, 2) as Points at z = 0 and ``outline_colors`` (M, 4) RGBA."""
     w = CdrWriter()
-    w.header(sec, nanosec, frame_id)
-    w.string(ns)
-    w.i32(0)  # id
-    w.i32(kind)
-    w.i32(0)  # action ADD
-    w.f64s((0.0, 0.0, 0.0))  # position
-    w.f32s((scale, *outline_color))  # scale, outline_color
-    w.u8(0)  # filled
-    w.f32s((0.0, 0.0, 0.0, 0.0))  # fill_color
-    w.stamp(0, 0)  # lifetime (builtin_interfaces/Duration: int32 sec, uint32 nanosec)
+    w.buffer = bytearray(
+        restamped(_image_marker_prefix(frame_id, ns, kind, float(scale), tuple(outline_color)), sec, nanosec)
+    )
     points = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
     w.u32(len(points))
     if len(points):
-        w.f64s(np.column_stack([points, np.zeros(len(points))]))
+        xyz = np.zeros((len(points), 3))
+        xyz[:, :2] = points
+        w.f64s(xyz)
     colors = np.asarray(outline_colors, dtype=np.float64).reshape(-1, 4)
     w.u32(len(colors))
     if len(colors):

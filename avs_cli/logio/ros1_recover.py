@@ -9,6 +9,12 @@ chunk: what ``rosbag reindex`` does. :func:`reindex` writes those messages into 
 with the same connections (type, md5sum, definition, caller id, latching) and the same
 roslz4-readable lz4 chunks as :class:`~avs_cli.logio.rosbag1_sink.Rosbag1Sink`.
 
+Why our own code: no library does this without ROS. ``rosbag reindex`` needs a ROS 1
+installation (and Python 2 era packages); rosbags' rosbag1 reader requires the index and has
+no salvage mode; the MCAP tools (``mcap recover``) read MCAP only. For MCAP logs we use the
+library: ``mcap recover`` (the Go CLI) and the ``mcap`` package's non-seeking reader salvage a
+killed run's chunks the same way.
+
 Record layout (ROS bag format 2.0): ``#ROSBAG V2.0\\n``, then records of
 ``uint32 header_len, header (uint32 len + b"name=value" fields), uint32 data_len, data``;
 ``op`` 0x03 bag header, 0x05 chunk (``compression``, ``size``), inside a chunk 0x07

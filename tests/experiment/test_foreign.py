@@ -261,3 +261,13 @@ def test_cli_image_topic_without_setup_is_one_line_and_exit_2(tmp_path):
     bag = write_bag(tmp_path / "robot_ros2", "ros2")
     result = runner.invoke(app, ["reprocess", str(bag), "--image-topic", IMAGE_TOPIC, "--joint-topic", JOINT_TOPIC])
     assert "needs all three of --image-topic, --joint-topic and --setup" in one_line_error(result)
+
+
+def test_the_documented_example_setup_loads_and_gives_servo_parameters():
+    root = Path(__file__).resolve().parents[2]
+    example = root / "docs" / "examples" / "foreign-setup.yaml"
+    setup = load_setup(example)
+    assert setup.joints == ["shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"]
+    assert setup.n_points == 4 and setup.points_desired is None
+    assert setup.servo_params() is not None
+    assert "docs/examples/foreign-setup.yaml" in (root / "docs" / "foreign-bags.md").read_text()
