@@ -19,6 +19,8 @@ by :func:`avs_cli.logio.reader.read_ticks`).
 
 from __future__ import annotations
 
+import struct
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Final, Literal
@@ -57,6 +59,50 @@ STORAGE_PLUGINS: Final[dict[str, StoragePlugin]] = {
 #: Publisher queue depth offered for every topic [messages].
 QOS_DEPTH: Final = 10
 _DEFAULT_TIME: Final = QosTime(sec=0, nsec=0)  # 0/0: the middleware's default (no deadline ...)
+
+
+#: Chunk record: opcode u8, record length u64, message_start_time u64, message_end_time u64,
+#: uncompressed_size u64, then uncompressed_crc u32 at this offset from the record's start.
+_CHUNK_CRC_OFFSET: Final = 1 + 8 + 8 + 8 + 8
+
+
+class _ChunkCrcStamper:
+    """The compressor of rosbags' MCAP storage, which writes every chunk's uncompressed_crc as
+    0 (no check for readers): it compresses at ``level`` and stamps each chunk's CRC in.
+
+    The storage calls its compressor with a chunk's records right before it writes the chunk
+    at its stream's current position, so the CRC of chunk n is written (in place) when chunk
+    n + 1 is compressed, and the last one's by :meth:`stamp_last` once the file is closed. A
+    killed run's last chunk keeps 0, which readers take as "not checked".
+    """
+
+    def __init__(self, storage: object, level: int) -> None:
+        self._storage = storage
+        self._compress = zstandard.ZstdCompressor(level=level).compress
+        self._pending: tuple[int, int] | None = None
+
+    def __call__(self, data: bytes) -> bytes:
+        bio = self._storage.bio  # type: ignore[attr-defined]
+        self._stamp(bio)
+        self._pending = (bio.tell(), zlib.crc32(data))
+        return self._compress(data)
+
+    def _stamp(self, bio: object) -> None:
+        if self._pending is None:
+            return
+        position, crc = self._pending
+        self._pending = None
+        end = bio.tell()  # type: ignore[attr-defined]
+        bio.seek(position + _CHUNK_CRC_OFFSET)  # type: ignore[attr-defined]
+        bio.write(struct.pack("<I", crc))  # type: ignore[attr-defined]
+        bio.seek(end)  # type: ignore[attr-defined]
+
+    def stamp_last(self) -> None:
+        if self._pending is None:
+            return
+        with open(self._storage.path, "r+b") as bio:  # type: ignore[attr-defined]
+            bio.seek(0, 2)
+            self._stamp(bio)
 
 
 def offered_qos(topic: str) -> Qos:
@@ -113,9 +159,15 @@ class Rosbag2Sink(SinkBase):
             # rosbags' MCAP storage compresses each chunk at zstd's default level 3 through
             # this public attribute; level 1 keeps a tick under its write budget (see
             # avs_cli.logio.mcap_sink).
-            writer.storage.compressor = zstandard.ZstdCompressor(  # type: ignore[union-attr]
-                level=DEFAULT_ZSTD_LEVEL
-            ).compress
+            stamper = _ChunkCrcStamper(writer.storage, DEFAULT_ZSTD_LEVEL)
+            writer.storage.compressor = stamper  # type: ignore[union-attr]
+            close = writer.close
+
+            def close_and_stamp() -> None:
+                close()
+                stamper.stamp_last()
+
+            writer.close = close_and_stamp  # type: ignore[method-assign]
         return writer
 
     def _new_connection(self, writer: Writer, topic: str, msgtype: str) -> Connection:

@@ -144,3 +144,18 @@ def test_a_scenario_name_that_would_leave_results_is_refused(tmp_path) -> None:
     result = CliRunner().invoke(app, ["run", str(PAPER), *_sets(TINY), "--set", "name=..", "-q"])
     line = one_line_error(result)
     assert "name" in line
+
+
+def test_a_full_disk_is_one_line_naming_the_log_and_what_it_kept(tmp_path) -> None:
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=40k", "tmpfs", str(disk)], capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip("a small tmpfs cannot be mounted here (needs root)")
+    try:
+        result = CliRunner().invoke(app, ["run", str(PAPER), *_sets(TINY), "--out", str(disk / "run"), "-q", "--no-figures"])
+        line = one_line_error(result)
+        assert "log.mcap: the disk is full" in line and "complete chunks" in line
+        assert (disk / "run" / "scenario.yaml").exists()  # what was written before stays
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)

@@ -221,3 +221,30 @@ def test_a_corrupted_log_of_any_format_reads_or_is_refused_in_one_line(every_for
             assert "\n" not in str(error) and str(error), (case, start, str(error))
             outcomes["refused"] += 1
     assert sum(outcomes.values()) == CASES_PER_FORMAT
+
+
+def test_a_ros2_mcap_bag_carries_chunk_crcs_and_a_flipped_byte_is_refused_in_one_line(tmp_path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    from avs_cli.logio.sinks import open_sink
+
+    rng = np.random.default_rng(4)
+    bag = tmp_path / "bag"
+    with open_sink("rosbag2", bag, METADATA, "mcap") as sink:
+        for k in range(TICKS):
+            sink.write(build_tick(k, rng, shape=SHAPE, noise_image=True))
+    storage = next(bag.glob("*.mcap"))
+    with open(storage, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    data = bytearray(storage.read_bytes())
+    crcs = [struct.unpack_from("<I", data, c.chunk_start_offset + _CRC_OFFSET)[0] for c in chunks]
+    assert len(crcs) >= 3 and all(crcs)  # rosbags alone writes 0 (no check) for every chunk
+    with AnyReader([bag]) as reader:  # rosbags checks them and accepts the bag
+        assert sum(1 for _ in reader.messages()) > TICKS
+    with open(storage, "rb") as f:
+        list(StreamReader(f, validate_crcs=True).records)
+    data[chunks[1].chunk_start_offset + chunks[1].chunk_length // 2] ^= 0x10
+    storage.write_bytes(bytes(data))
+    with pytest.raises(LogError, match=r"the bag is corrupt: .*checksum mismatch") as caught:
+        list(read_ticks(bag))
+    assert "\n" not in str(caught.value)
