@@ -37,6 +37,7 @@ of, so each set's steps equal a single ``reprocess`` bit for bit (tested).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -50,6 +51,7 @@ import yaml
 
 from avs_cli import __version__
 from avs_cli.core import tracker as trk
+from avs_cli.core.estimator import initial_estimator
 from avs_cli.core.records import ServoStep
 from avs_cli.core.step import (
     ServoParams,
@@ -125,12 +127,20 @@ def recorded_scenario(log: Path) -> tuple[str, Scenario]:
     return text, scenario_with_overrides(text, (), f"{log} (embedded scenario)")
 
 
-def scenario_with_overrides(yaml_text: str, overrides: Iterable[str], source: str) -> Scenario:
-    """The embedded scenario with ``--set`` overrides, through the same validation as ``avs run``."""
-    try:
-        raw = yaml.safe_load(yaml_text)
-    except yaml.YAMLError:
-        raise ScenarioError(f"{source}: not valid YAML") from None
+def scenario_with_overrides(
+    yaml_text: str, overrides: Iterable[str], source: str, parsed: object = None
+) -> Scenario:
+    """The embedded scenario with ``--set`` overrides, through the same validation as ``avs run``.
+
+    ``parsed``: ``yaml_text`` already parsed (a copy is changed), so that many override sets
+    parse the scenario once."""
+    if parsed is not None:
+        raw = copy.deepcopy(parsed)
+    else:
+        try:
+            raw = yaml.safe_load(yaml_text)
+        except yaml.YAMLError:
+            raise ScenarioError(f"{source}: not valid YAML") from None
     if not isinstance(raw, dict):
         raise ScenarioError(f"{source}: a scenario is a YAML mapping, got {type(raw).__name__}")
     overrides = list(overrides)
@@ -428,7 +438,9 @@ def _reprocess_in(
     diff = build_diff(log, overrides, rec_scenario, recorded, steps, t_s, joints, note)
     write_atomic(out_dir / "diff.json", json.dumps(diff, indent=2) + "\n")
     if figure:
-        from avs_cli.experiment.plots import command_diff_figure  # matplotlib: only when drawn
+        from avs_cli.experiment.plots import (
+            command_diff_figure,  # matplotlib: only when drawn
+        )
 
         command_diff_figure(
             t_s,
@@ -559,8 +571,9 @@ def reprocess_many(
     log = Path(log)
     _check_not_a_reprocess_log(log)
     recorded_yaml, rec_scenario = recorded_scenario(log)
+    parsed = yaml.safe_load(recorded_yaml)  # once: recorded_scenario has validated it
     scenarios = [
-        scenario_with_overrides(recorded_yaml, o, f"{log} (embedded scenario)") for o in override_sets
+        scenario_with_overrides(recorded_yaml, o, f"{log} (embedded scenario)", parsed) for o in override_sets
     ]
     for s in scenarios:
         check_offline_law(s, f"{log} (embedded scenario)")
@@ -582,9 +595,20 @@ def reprocess_many(
     for k, tick in enumerate(read_servo_frames(log)):
         if k == 0:
             joints = tick.controlled_joints
+            first_states: dict[str, ServoState] = {}  # one registration per structure (not per gain set)
             for i, p in enumerate(params):
                 _check_dimensions(log, tick, p)
-                states[i] = initial_state(np.asarray(tick.image), p)
+                key = offline_batch.structure_key(p)
+                if not stacked or getattr(p, "J_a0_rule", "given") != "given":
+                    states[i] = initial_state(np.asarray(tick.image), p)  # the reference: its own
+                elif key not in first_states:
+                    states[i] = first_states[key] = initial_state(np.asarray(tick.image), p)
+                else:  # the same templates and desired points; only Ĵ(0) and W(0) are the set's
+                    states[i] = dataclasses.replace(
+                        first_states[key],
+                        est_a=initial_estimator(p.J_a0, p.estimator_a),
+                        est_x=initial_estimator(p.J_x0, p.estimator_x),
+                    )
             for key, members in groups.items():
                 group_trackers[key] = states[members[0]].tracker
                 stacks[key], singles[key] = _stacked_groups(members, params, states, histories, stacked)
