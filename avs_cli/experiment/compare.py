@@ -68,6 +68,7 @@ from avs_cli.experiment.verdicts import (  # noqa: F401  (re-exported)
     reversals,
     verdict,
 )
+from avs_cli.logio.safe_io import write_atomic
 from avs_cli.logio.sinks import log_path as format_log_path
 
 OPEN_LOOP_VERDICT = "open loop"
@@ -379,7 +380,7 @@ def write_outputs(rows: Sequence[CompareRow], scenario: Scenario, out_dir: Path,
         "gain_sets": records,
         "verdict_rules": verdict_rules(),
     }
-    (out_dir / "compare.json").write_text(json.dumps(doc, indent=2) + "\n")
+    write_atomic(out_dir / "compare.json", json.dumps(doc, indent=2) + "\n")
     flat = csv_rows(records)
     columns: list[str] = []
     for f in flat:
@@ -388,8 +389,8 @@ def write_outputs(rows: Sequence[CompareRow], scenario: Scenario, out_dir: Path,
     writer = csv.DictWriter(buffer, fieldnames=columns)
     writer.writeheader()
     writer.writerows(flat)
-    (out_dir / "compare.csv").write_text(buffer.getvalue())
-    (out_dir / "compare.md").write_text(markdown(records, scenario, open_loop))
+    write_atomic(out_dir / "compare.csv", buffer.getvalue())
+    write_atomic(out_dir / "compare.md", markdown(records, scenario, open_loop))
     if not open_loop:
         overlay_figure({r.label: r.trace for r in rows if r.trace is not None}, scenario, out_dir / "overlay.png",
                        title=f"{scenario.name}: affine features per gain set (closed loop)")

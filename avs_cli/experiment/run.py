@@ -92,7 +92,12 @@ def _stop_on_signals(enabled: bool) -> Iterator[_StopRequest]:
     if not enabled or threading.current_thread() is not threading.main_thread():
         yield request
         return
-    previous = {signum: signal.signal(signum, request) for signum in STOP_SIGNALS}
+    # a signal the process ignores (an executor's worker ignores SIGINT) stays ignored
+    previous = {
+        signum: signal.signal(signum, request)
+        for signum in STOP_SIGNALS
+        if signal.getsignal(signum) is not signal.SIG_IGN
+    }
     try:
         yield request
     finally:

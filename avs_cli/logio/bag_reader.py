@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 import tempfile
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Final
@@ -18,7 +19,7 @@ import yaml
 from rosbags.highlevel import AnyReader
 
 from avs_cli.core.records import ServoStep
-from avs_cli.errors import LogError
+from avs_cli.errors import LogError, LogWarning
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
     TICK_TOPICS,
@@ -152,15 +153,38 @@ def read_bag_custom_data(path: Path) -> dict[str, str]:
     return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
 
 
-def bag_topic_counts(path: Path) -> tuple[list[tuple[str, str, int]], int | None, int | None]:
-    """[(topic, type, message count)], first and last stamp [ns] (None when empty)."""
+def bag_topic_counts(
+    path: Path, from_storage: bool = False
+) -> tuple[list[tuple[str, str, int]], int | None, int | None]:
+    """[(topic, type, message count)], first and last stamp [ns] (None when empty).
+
+    The counts are the bag's own (a ROS 2 bag's metadata.yaml, a ROS 1 bag's index) unless
+    ``from_storage``: then every message is read and counted, and a topic whose stored count
+    differs from the metadata's is a LogWarning (a metadata.yaml over another run's storage).
+    """
     with open_bag(path) as reader:
-        topics = [
-            (connection.topic, connection.msgtype, connection.msgcount)
-            for connection in reader.connections
-        ]
-        count = sum(n for _, _, n in topics)
-        if count == 0:
+        declared = {c.id: c.msgcount for c in reader.connections}
+        counts = dict(declared)
+        start_ns = end_ns = None
+        if from_storage:
+            counts = {c.id: 0 for c in reader.connections}
+            for connection, stamp_ns, _ in reader.messages():
+                counts[connection.id] += 1
+                start_ns = stamp_ns if start_ns is None else min(start_ns, stamp_ns)
+                end_ns = stamp_ns if end_ns is None else max(end_ns, stamp_ns)
+            for connection in reader.connections:
+                if counts[connection.id] != declared[connection.id]:
+                    warnings.warn(
+                        f"{path}: {connection.topic}: the bag's metadata says"
+                        f" {declared[connection.id]} messages, its storage holds"
+                        f" {counts[connection.id]} (counted from the storage)",
+                        LogWarning,
+                        stacklevel=2,
+                    )
+        topics = [(c.topic, c.msgtype, counts[c.id]) for c in reader.connections]
+        if sum(n for _, _, n in topics) == 0:
             return topics, None, None
+        if from_storage:
+            return topics, start_ns, end_ns
         # rosbags' end_time is one past the last message
         return topics, reader.start_time, reader.end_time - 1

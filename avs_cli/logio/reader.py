@@ -618,13 +618,14 @@ def read_scenario_yaml(path: str | Path) -> str:
 def summarize(path: str | Path, verify: bool = False) -> LogSummary:
     """Topics with message types and counts, first and last log time, and truncation.
 
-    A finished log answers from its summary section (a bag: its index); a truncated one, or
-    any MCAP with ``verify``, is scanned: the counts are then what the chunks hold, every
-    chunk is checked, and each damaged one is a LogWarning (its messages are not counted).
+    A finished log answers from its summary section (a bag: its metadata or index); a
+    truncated one, or any log with ``verify``, is scanned: the counts are then what the
+    storage holds (MCAP: every chunk checked, each damaged one a LogWarning and not counted;
+    a bag whose metadata disagrees with its storage: a LogWarning per topic).
     """
     fmt = log_format(path)
     if fmt != "mcap":
-        return _bag_summary(Path(path), fmt)
+        return _bag_summary(Path(path), fmt, verify)
     with _RecordScan(_mcap_file(path)) as scan:
         if scan.has_footer() and not verify:
             summary = _summary_section(scan)
@@ -649,8 +650,8 @@ def summarize(path: str | Path, verify: bool = False) -> LogSummary:
         )
 
 
-def _bag_summary(path: Path, fmt: LogFormat) -> LogSummary:
-    topics, start_ns, end_ns = bag_reader.bag_topic_counts(path)
+def _bag_summary(path: Path, fmt: LogFormat, from_storage: bool = False) -> LogSummary:
+    topics, start_ns, end_ns = bag_reader.bag_topic_counts(path, from_storage)
     return LogSummary(
         topics=tuple(TopicSummary(topic, msgtype, count) for topic, msgtype, count in topics),
         message_count=sum(count for _, _, count in topics),

@@ -200,3 +200,25 @@ def test_inspect_counts_what_the_chunks_hold_and_names_a_damaged_chunk(log, tmp_
     assert len(warnings) == 1 and "chunk 1 (t = " in warnings[0] and "not counted" in warnings[0]
     row = next(line for line in result.output.splitlines() if "/camera/image " in line + " ")
     assert f"{TICKS}" not in row.split()  # the summary section's 40 is not what the file holds
+
+
+def test_inspect_of_a_ros2_bag_counts_its_storage_and_says_when_the_metadata_disagrees(tmp_path) -> None:
+    import shutil
+
+    from avs_cli.logio.sinks import open_sink
+
+    metadata = {"scenario_yaml": resolved_yaml(load_scenario(PAPER, [])), "avs_version": "test"}
+    rng = np.random.default_rng(3)
+    for folder, count in (("long", 12), ("short", 3)):
+        (tmp_path / folder).mkdir()
+        with open_sink("rosbag2", tmp_path / folder / "bag", metadata, "mcap") as sink:
+            for k in range(count):
+                sink.write(build_tick(k, rng, shape=(32, 32)))
+    mixed = tmp_path / "long" / "bag"
+    shutil.copy(tmp_path / "short" / "bag" / "metadata.yaml", mixed / "metadata.yaml")
+    result = runner.invoke(app, ["inspect", str(mixed)])
+    assert result.exit_code == 0, result.output
+    warnings = [line for line in result.output.splitlines() if line.startswith("avs: warning:")]
+    assert any("/camera/image: the bag's metadata says 3 messages, its storage holds 12" in w for w in warnings), result.output
+    row = next(line for line in result.output.splitlines() if "/camera/image " in line + " ")
+    assert "12" in row.split()
