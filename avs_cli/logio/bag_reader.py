@@ -8,9 +8,9 @@ Tick from either.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 import tempfile
 import warnings
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Final
@@ -20,6 +20,8 @@ from rosbags.highlevel import AnyReader
 
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError, LogWarning
+from avs_cli.logio import ros1_recover
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
     TICK_TOPICS,
@@ -30,8 +32,6 @@ from avs_cli.logio.convert import (
     tick_from_messages,
     typestore,
 )
-from avs_cli.logio import ros1_recover
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
 

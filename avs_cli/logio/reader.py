@@ -45,6 +45,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError, LogWarning
 from avs_cli.logio import bag_reader, ros1_recover
+from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
     TICK_TOPICS,
@@ -55,7 +56,6 @@ from avs_cli.logio.convert import (
     servo_step_from_message,
     tick_from_messages,
 )
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.mcap_sink import METADATA_NAME
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
@@ -377,7 +377,8 @@ def _chunk_records(body: bytes) -> list[object]:
             elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
                 records.append(_parse(opcode, view[position : position + length]))
         except (McapError, ValueError, struct.error, UnicodeDecodeError) as error:
-            raise corrupt(f"holds a corrupt {Opcode(opcode).name if opcode in Opcode._value2member_map_ else opcode} record ({error})") from None
+            name = Opcode(opcode).name if opcode in Opcode._value2member_map_ else opcode
+            raise corrupt(f"holds a corrupt {name} record ({error})") from None
         position += length
     return records
 

@@ -82,7 +82,9 @@ def _refuse_non_file(path: Path) -> None:
     except OSError as error:
         raise output_error(path, error) from error
     if stat.S_ISLNK(st.st_mode):
-        raise OutputError(f"{path} is a symlink; avs does not write through a symlink (remove it or choose another path)")
+        raise OutputError(
+            f"{path} is a symlink; avs does not write through a symlink (remove it or choose another path)"
+        )
     if stat.S_ISDIR(st.st_mode):
         raise OutputError(f"{path} is a folder, not a file; avs does not replace a folder it did not write")
     if not stat.S_ISREG(st.st_mode):
@@ -186,7 +188,10 @@ def check_apart(output: str | Path, inputs: Iterable[str | Path], what: str = "-
         source = Path(source)
         src_resolved = source.resolve()
         if _same_file(output, source) or out_resolved == src_resolved:
-            raise OutputError(f"{what} {output} is the input {source} itself (the same file): that would overwrite its input; choose another path")
+            raise OutputError(
+                f"{what} {output} is the input {source} itself (the same file): that would overwrite"
+                " its input; choose another path"
+            )
         if source.is_dir() and _within(out_resolved, src_resolved):
             raise OutputError(f"{what} {output} is inside the input {source}; avs never writes into its input")
         if _within(src_resolved, out_resolved):
@@ -195,7 +200,9 @@ def check_apart(output: str | Path, inputs: Iterable[str | Path], what: str = "-
             # a hard-linked file inside an input bag is still the input
             for member in source.iterdir():
                 if _same_file(output, member):
-                    raise OutputError(f"{what} {output} is the file {member} of the input (the same file); choose another path")
+                    raise OutputError(
+                        f"{what} {output} is the file {member} of the input (the same file); choose another path"
+                    )
 
 
 # -- run folders -----------------------------------------------------------------------------

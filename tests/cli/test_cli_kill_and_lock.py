@@ -102,7 +102,8 @@ def test_run_refuses_a_non_empty_out_and_force_replaces_it_whole(tmp_path) -> No
     line = one_line_error(CliRunner().invoke(app, ["run", str(PAPER), *_sets(TINY), "--out", str(out), "-q"]))
     assert "not empty" in line and "--force" in line
     assert (out / "log.mcap" / "mine.txt").read_text() == "keep me"
-    result = CliRunner().invoke(app, ["run", str(PAPER), *_sets(TINY), "--out", str(out), "-q", "--no-figures", "--force"])
+    args = ["run", str(PAPER), *_sets(TINY), "--out", str(out), "-q", "--no-figures", "--force"]
+    result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in out.iterdir()) == ["log.mcap", "scenario.yaml", "summary.json"]
     assert len(list(read_ticks(out / "log.mcap"))) == 61
@@ -153,7 +154,8 @@ def test_a_full_disk_is_one_line_naming_the_log_and_what_it_kept(tmp_path) -> No
     if mounted.returncode != 0:
         pytest.skip("a small tmpfs cannot be mounted here (needs root)")
     try:
-        result = CliRunner().invoke(app, ["run", str(PAPER), *_sets(TINY), "--out", str(disk / "run"), "-q", "--no-figures"])
+        args = ["run", str(PAPER), *_sets(TINY), "--out", str(disk / "run"), "-q", "--no-figures"]
+        result = CliRunner().invoke(app, args)
         line = one_line_error(result)
         assert "log.mcap: the disk is full" in line and "complete chunks" in line
         assert (disk / "run" / "scenario.yaml").exists()  # what was written before stays

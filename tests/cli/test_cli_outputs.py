@@ -219,6 +219,7 @@ def test_inspect_of_a_ros2_bag_counts_its_storage_and_says_when_the_metadata_dis
     result = runner.invoke(app, ["inspect", str(mixed)])
     assert result.exit_code == 0, result.output
     warnings = [line for line in result.output.splitlines() if line.startswith("avs: warning:")]
-    assert any("/camera/image: the bag's metadata says 3 messages, its storage holds 12" in w for w in warnings), result.output
+    expected = "/camera/image: the bag's metadata says 3 messages, its storage holds 12"
+    assert any(expected in w for w in warnings), result.output
     row = next(line for line in result.output.splitlines() if "/camera/image " in line + " ")
     assert "12" in row.split()

@@ -190,7 +190,9 @@ def every_format(tmp_path_factory) -> dict[str, Path]:
 
 
 def _storage_file(path: Path) -> Path:
-    return max((p for p in path.iterdir() if p.suffix in (".mcap", ".db3")), key=lambda p: p.stat().st_size) if path.is_dir() else path
+    if not path.is_dir():
+        return path
+    return max((p for p in path.iterdir() if p.suffix in (".mcap", ".db3")), key=lambda p: p.stat().st_size)
 
 
 @pytest.mark.parametrize("variant", BAG_VARIANTS)
