@@ -7,7 +7,6 @@ one period → target moves → I(k+1).
 
 from __future__ import annotations
 
-import json
 import signal
 import threading
 import time
@@ -23,7 +22,7 @@ from avs_cli import __version__
 from avs_cli.core.step import initial_state, servo_step, servo_update, track_image
 from avs_cli.experiment import build
 from avs_cli.experiment.fault_metrics import fault_summary
-from avs_cli.experiment.metrics import summarize
+from avs_cli.experiment.metrics import strict_json_values, summarize, summary_json
 from avs_cli.experiment.plots import affine_figure, points_figure
 from avs_cli.experiment.scenario import Scenario, resolved_yaml
 from avs_cli.experiment.trace import Trace, TraceBuilder
@@ -263,7 +262,8 @@ def _run_in(
     if len(trace):
         summary.update(fault_summary(built, scenario, outcome))
         summary.update(study.summary(built, summary))
-    write_atomic(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+    summary = strict_json_values(summary)  # strict JSON: NaN and infinity become null, listed in non_finite
+    write_atomic(out_dir / "summary.json", summary_json(summary))
     if figures and len(trace):
         for name, figure in (("affine.png", affine_figure), ("points.png", points_figure)):
             with atomic_path(out_dir / name) as temp:
