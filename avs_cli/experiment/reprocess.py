@@ -147,7 +147,7 @@ def scenario_with_overrides(
     for assignment in overrides:
         check_offline_override(assignment)
         apply_override(raw, assignment)
-    return scenario_from_mapping(raw, source + (" with --set" if overrides else ""))
+    return scenario_from_mapping(raw, source, overrides)  # a bad --set value is blamed on that --set
 
 
 def check_offline_law(scenario: Scenario, source: str) -> None:
@@ -269,7 +269,7 @@ def step_differences(recorded: Sequence[ServoStep], new: Sequence[ServoStep]) ->
                 continue
             differing += 1
             first = rec.step if first is None else first
-            if isinstance(a, (bool, int, np.bool_)) and not isinstance(a, np.ndarray):
+            if isinstance(a, (bool, int, str, np.bool_)) and not isinstance(a, np.ndarray):  # counted only
                 continue
             m = _max_abs(a, b)
             if m is None:

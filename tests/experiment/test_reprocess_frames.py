@@ -74,3 +74,16 @@ def test_the_field_comparison_counts_each_differing_tick_once_with_its_largest_d
     changed[3] = dataclasses.replace(changed[3], affine_desired=signed)
     again = step_differences(recorded, changed)["affine_desired"]
     assert again["ticks_differing"] == (1 if zero[0] == 0.0 and not np.signbit(zero[0]) else 0)
+
+
+def test_a_differing_text_field_is_counted_not_measured(tiny_logs):
+    recorded = [t.servo for t in read_ticks(tiny_logs("eq14"))]
+    text_fields = [f.name for f in dataclasses.fields(recorded[0]) if isinstance(getattr(recorded[0], f.name), str)]
+    if not text_fields:
+        return  # a step record without text fields has nothing to count here
+    name = text_fields[0]
+    changed = list(recorded)
+    changed[5] = dataclasses.replace(changed[5], **{name: getattr(changed[5], name) + "x"})
+    entry = step_differences(recorded, changed)[name]
+    assert entry["ticks_differing"] == 1 and entry["first_differing_step"] == 5
+    assert entry["max_abs_difference"] == 0.0
