@@ -142,3 +142,14 @@ def test_the_inspect_json_keys_are_documented(outputs) -> None:
     for key in report:
         assert f"`{key}" in text, key
     assert all(f"`{k}`" in text for k in report["scenario"]["parameters"])
+
+
+def test_the_summary_rules_are_complete_sentences_with_their_constants_by_value(outputs) -> None:
+    summary = json.loads(outputs["summary"].read_text())
+    rules = summary["rules"]
+    assert rules.startswith("How summary.json's judgements are made:")
+    assert not re.search(r"``[A-Z][A-Z_]+``", rules), rules  # no constant left by name
+    tol = summary["tolerances"]
+    for text in ("last 1 s", f"d_px = {tol['d_px']:g} px", f"lambda = {tol['lambda']:g}",
+                 f"points_px = {tol['points_px']:g} px", "more than 100-fold"):
+        assert text in rules, text

@@ -142,8 +142,26 @@ def summarize(trace: Trace, scenario: Scenario, outcome: str) -> dict:
         "commands_clipped": int(trace.clipped.sum()),
         "final_J_a_error": float(trace.J_a_err[-1]) if t.size else None,
         "final_J_x_error": float(trace.J_x_err[-1]) if t.size else None,
-        "rules": __doc__.split("Rules (", 1)[1].strip() if __doc__ else "",
+        "rules": rules_text(scenario),
     })
+
+
+def rules_text(scenario: Scenario) -> str:
+    """The module's rules as summary.json carries them: complete sentences, every constant and
+    tolerance by value (a reader of the file alone can check each number)."""
+    rules = __doc__.split("Rules (", 1)[1].split("\n\n", 1)[1] if __doc__ else ""
+    tol = scenario.tolerances
+    values = {
+        "``SETTLE_WINDOW_S``": f"{SETTLE_WINDOW_S:g} s",
+        "``DIVERGENCE_GROWTH``": f"{DIVERGENCE_GROWTH:g}",
+        "< d_px,": f"< d_px = {tol.d_px:g} px,",
+        "< lambda,": f"< lambda = {tol.lambda_:g},",
+        "< phi_deg and": f"< phi_deg = {tol.phi_deg:g} deg and",
+        "within points_px of": f"within points_px = {tol.points_px:g} px of",
+    }
+    for name, value in values.items():
+        rules = rules.replace(name, value)
+    return "How summary.json's judgements are made:\n\n" + rules.strip()
 
 
 def estimate_growth(trace: Trace) -> float:
