@@ -43,11 +43,15 @@ def bench_once(scenario: Path, duration: float, renderer: str) -> dict:
 def run_once(scenario: Path, renderer: str) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        subprocess.run(
+        done = subprocess.run(
             [_avs(), "run", str(scenario), "--set", f"camera.renderer={renderer}", "--out", str(Path(tmp) / "run"), "-q"],
-            check=True, capture_output=True,
+            capture_output=True,
         )
-        return time.perf_counter() - t0
+        wall = time.perf_counter() - t0
+        # exit code 1: the run completed and an expectation of its expect: block failed
+        if done.returncode not in (0, 1):
+            raise RuntimeError(f"avs run failed ({done.returncode}): {done.stderr.decode()[-500:]}")
+        return wall
 
 
 def _fmt(values: list[float], digits: int = 2) -> str:
@@ -65,12 +69,18 @@ def main(argv: list[str]) -> None:
     duration = float(yaml.safe_load(args.scenario.read_text())["duration_s"])
     report: dict = {}
     for renderer in args.renderers:
-        benches = [bench_once(args.scenario, duration, renderer) for _ in range(args.repeats)]
+        benches = []
+        for i in range(args.repeats):
+            benches.append(bench_once(args.scenario, duration, renderer))
+            print(f"{renderer} bench {i + 1}: whole tick {benches[-1]['loop_ms_sum_of_medians']:.2f} ms", flush=True)
         row = {stage: [b["median_ms"][stage] for b in benches] for stage in STAGES}
         row["whole tick"] = [b["loop_ms_sum_of_medians"] for b in benches]
         row["bench wall, x real time"] = [b["real_time_factor"] for b in benches]
         if not args.no_run:
-            walls = [run_once(args.scenario, renderer) for _ in range(args.repeats)]
+            walls = []
+            for i in range(args.repeats):
+                walls.append(run_once(args.scenario, renderer))
+                print(f"{renderer} avs run {i + 1}: {walls[-1]:.1f} s", flush=True)
             row["avs run wall s"] = walls
             row["avs run x real time"] = [duration / w for w in walls]
         report[renderer] = row

@@ -58,7 +58,7 @@ class CameraModel(StrictModel):
     noise_std: float = Field(0.0, ge=0.0)
     #: the image model: pybullet's tiny renderer or the projective warp of the target's texture
     #: (avs_cli.sim.warp_camera); the arm, motors and poses are pybullet's either way
-    renderer: Literal["pybullet", "warp"] = "pybullet"
+    renderer: Literal["pybullet", "warp"] = "warp"
 
 
 class ArmModel(StrictModel):

@@ -53,7 +53,8 @@ class CameraConfig:
     far_m: float = 10.0
     #: offset of the optical centre from the flange along tool z [m]
     offset_m: float = 0.08
-    #: which model synthesises the image (the arm, motors and poses are pybullet's either way)
+    #: which model synthesises the image (the arm, motors and poses are pybullet's either way);
+    #: the scenario layer's default is ``warp`` (README, Speed), this plain config's pybullet
     renderer: Renderer = "pybullet"
 
 

@@ -62,7 +62,7 @@ ROI_PAD_PX = 2
 def flat_grey_level(grey: float) -> int:
     """The 8-bit level a flat-shaded surface of colour ``grey`` in [0, 1] renders at
     (pybullet's tiny renderer truncates colour × 255)."""
-    return int(math.floor(255.0 * grey + 1e-9))
+    return math.floor(255.0 * grey + 1e-9)
 
 
 def target_texture(target: TargetConfig, texel_m: float) -> tuple[npt.NDArray[np.uint8], FloatArray]:
@@ -70,7 +70,7 @@ def target_texture(target: TargetConfig, texel_m: float) -> tuple[npt.NDArray[np
     texel centre (u, v) lies at M @ (u, v, 1) = (x_t, y_t, 1) [m] in the target frame
     (x right, y down, centre of the plate at 0). Edge texels hold their area coverage."""
     half_plate = 0.5 * target.size_m
-    n = int(math.ceil(target.size_m / texel_m)) + 2 * MARGIN_TEXELS
+    n = math.ceil(target.size_m / texel_m) + 2 * MARGIN_TEXELS
     extent_m = n * texel_m
     fine = n * FILL_SUPERSAMPLE
     fine_m = texel_m / FILL_SUPERSAMPLE
@@ -92,7 +92,7 @@ def target_texture(target: TargetConfig, texel_m: float) -> tuple[npt.NDArray[np
     polygon = target.marker_radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
     discs = [fine_px(polygon + c) for c in ((-h, -h), (h, -h), (h, h), (-h, h))]
     cv2.fillPoly(canvas, discs, flat_grey_level(target.marker_grey), cv2.LINE_8, shift)
-    texture = cv2.resize(canvas, (n, n), interpolation=cv2.INTER_AREA)
+    texture = np.asarray(cv2.resize(canvas, (n, n), interpolation=cv2.INTER_AREA), dtype=np.uint8)
     # texel centre u sits at plane x = (u + 1/2) texel - extent/2
     offset = 0.5 * texel_m - 0.5 * extent_m
     M = np.array([[texel_m, 0.0, offset], [0.0, texel_m, offset], [0.0, 0.0, 1.0]])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from sim_helpers import disc_centroids, match_to, small_config
 
-from avs_cli.sim.config import CameraConfig, Motion, SimConfig, TargetConfig
+from avs_cli.sim.config import ArmConfig, CameraConfig, Motion, SimConfig, TargetConfig
 from avs_cli.sim.warp_camera import BACKGROUND_GREY, WarpCamera, flat_grey_level
 from avs_cli.sim.world import World
 
@@ -172,3 +172,19 @@ def test_a_target_out_of_view_gives_the_background() -> None:
     c_T_t[:3, 3] = [5.0, 0.0, 2.0]
     image = _camera().render(c_T_t)
     assert image is not None and np.all(image == BACKGROUND_GREY)
+
+
+def test_the_world_falls_back_to_pybullet_when_the_target_reaches_the_near_plane() -> None:
+    # the target comes 1.97 m toward the camera from 2 m: 3 cm away, inside the 5 cm near plane
+    motion = Motion("translate", (0.0, 0.0, -1.0), 1.97, 0.0, 2.0)
+    cfg = SimConfig(
+        camera=CameraConfig(width_px=64, height_px=64, renderer="warp"),
+        target=TargetConfig(motions=(motion,)),
+        arm=ArmConfig(gravity=False),
+    )
+    with World(cfg) as world:
+        assert world.render_warp() is not None
+        for _ in range(30):  # 0.99 s: the peak of the cosine excursion
+            world.advance()
+        assert world.render_warp() is None
+        assert np.array_equal(world.render(), world.render_pybullet())
