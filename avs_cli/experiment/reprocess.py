@@ -147,7 +147,7 @@ def scenario_with_overrides(
     for assignment in overrides:
         check_offline_override(assignment)
         apply_override(raw, assignment)
-    return scenario_from_mapping(raw, source + (" with --set" if overrides else ""))
+    return scenario_from_mapping(raw, source, overrides)  # a bad --set value is blamed on that --set
 
 
 def check_offline_law(scenario: Scenario, source: str) -> None:

@@ -156,3 +156,9 @@ def test_every_limit_is_listed_in_the_readme():
     names = [n for n in dir(limits) if n.isupper() and n != "LOG_BYTES_PER_TICK_EXTRA"]
     missing = [n for n in names if n not in readme]
     assert not missing, f"README's scenario reference does not list {missing}"
+
+
+def test_a_bad_reprocess_set_is_blamed_on_that_set(tiny_logs, tmp_path):
+    line = one_line_error(runner.invoke(app, ["reprocess", str(tiny_logs("eq14")), "--set", "controller.K_a[0]=.nan",
+                                              "--no-log", "--quiet", "--out", str(tmp_path / "rp")]))
+    assert line.startswith("avs: error: --set controller.K_a[0]: must be a finite number")
