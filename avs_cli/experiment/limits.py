@@ -19,7 +19,8 @@ MAX_PERIOD_S: Final = 1.0
 MAX_TICKS: Final = 1_000_000
 #: largest estimated log on disk [bytes]: ticks x (one mono8 image + the rest of a tick)
 MAX_LOG_BYTES: Final = 32 * 1024**3
-#: bytes a tick adds to the log besides its image (joint state, step record, ...; measured ~3 KiB)
+#: bytes a tick adds to the log besides its image (joint state, step and truth records; a generous
+#: allowance: the estimate is before compression, which shrinks the simulated images a lot)
 LOG_BYTES_PER_TICK_EXTRA: Final = 4096
 
 #: image side [px]

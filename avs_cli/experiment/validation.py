@@ -36,7 +36,7 @@ class _StrictLoader(yaml.SafeLoader):
 
     _depth = 0
 
-    def compose_node(self, parent: Any, index: Any) -> Any:  # type: ignore[override]
+    def compose_node(self, parent: Any, index: Any) -> Any:
         self._depth += 1
         try:
             if self._depth > MAX_NESTING_DEPTH:
@@ -261,7 +261,7 @@ def format_errors(source: str, exc: ValidationError, model: type[BaseModel],
     """One line: ``SOURCE: FIELD: SENTENCE`` (``--set KEY: ...`` when an override is to blame)."""
     by_field: dict[Loc, list[dict[str, Any]]] = {}
     for err in exc.errors():
-        by_field.setdefault(_field_key(err["loc"]), []).append(err)
+        by_field.setdefault(_field_key(err["loc"]), []).append(dict(err))
     # a typo'd key also makes its correct spelling "missing": one problem, reported once
     typo_of = {_suggestion(e, model) for errs in by_field.values() for e in errs} - {None}
     by_field = {loc: errs for loc, errs in by_field.items()
