@@ -41,10 +41,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from avs_cli.experiment.metrics import FEATURES, phases
-from avs_cli.errors import ScenarioError
+from avs_cli.errors import OutputError, ScenarioError
 from avs_cli.experiment.scenario import scenario_from_mapping
 from avs_cli.experiment.trace import Trace, TraceBuilder
 from avs_cli.logio import reader
+from avs_cli.logio.safe_io import write_atomic
 
 if TYPE_CHECKING:
     from avs_cli.experiment.executor import Executor
@@ -403,7 +404,9 @@ def make_claims_page(
         if executor is None:
             raise ScenarioError("avs claims needs an executor to run the study (or --reuse)")
         if runs.exists():
-            shutil.rmtree(runs)
+            if not any((runs / name).exists() for name in ("index.json", "runs.jsonl")):
+                raise OutputError(f"{runs} exists and is not an avs batch folder; not replacing it")
+            shutil.rmtree(runs)  # the previous study's batch folder, which avs claims wrote
         run_batch(batch_plan, runs, executor, command=command, figures=True, on_finish=on_finish)
     rows = rows_from_batch(json.loads((runs / "index.json").read_text()), runs)
     verdict, reasons = judge(rows)
@@ -434,5 +437,5 @@ def make_claims_page(
                 scales[r.label] = sc
     path = out_dir / "README.md"
     text = page(rows, scenario, verdict, reasons, command, figures, scales, sweep_path)
-    path.write_text(text + footer(stamp(inputs, root, command)))
+    write_atomic(path, text + footer(stamp(inputs, root, command)))
     return verdict, path
