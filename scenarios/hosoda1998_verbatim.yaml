@@ -52,7 +52,10 @@ controller:
 # rotation the tracker loses every template and the run does not recover.
 expect:
   - phase[right].back == false
-  - all.tracker_lost_any == true
-  - all.first_tracker_loss_s > 46 s
-  - all.first_tracker_loss_s < 52 s
-  - verdict in [lost track, diverged]
+  # The divergence monitor (recovery.monitor, on by default) stops the arm at the rotation's
+  # start, before a 16.6 deg/tick command is sent. With --set recovery.monitor.enabled=false
+  # (the plain loop) all templates are lost at 50.13 s and the arm is driven into its limits.
+  - safe_stop.stopped == true
+  - safe_stop.reason == command_limit
+  - safe_stop.t_s < 52 s
+  - recovery.nonfinite_commands == 0

@@ -177,12 +177,13 @@ def limit_command_batch(
 
 def monitor_stops_batch(
     u: np.ndarray, J_a: np.ndarray, J_x: np.ndarray, clipped_ticks: np.ndarray, clipped_streak_ticks: int,
-    max_condition: float, J_a_singular: np.ndarray | None = None,
+    max_condition: float, J_a_singular: np.ndarray | None = None, max_command: float = 0.0,
 ) -> np.ndarray:
     """The divergence monitor's checks on K commands and estimates (K,) of reason words, ""
     where none holds, the first that holds otherwise: ``non_finite`` (u, Ĵ_a or Ĵ_x holds NaN
     or ±inf), ``clipped_streak`` (the limit cut u at ``clipped_streak_ticks`` ticks in a row,
-    0 = off), ``ill_conditioned`` (cond Ĵ_a > ``max_condition``, 0 = off). ``u`` (K, n),
+    0 = off), ``command_limit`` (some |u_j| > ``max_command``, 0 = off), ``ill_conditioned``
+    (cond Ĵ_a > ``max_condition``, 0 = off). ``u`` (K, n),
     ``J_a`` (K, 4, n), ``J_x`` (K, m, n), ``clipped_ticks`` (K,) the streak including this tick;
     ``J_a_singular`` (K, 4): Ĵ_a's singular values if known (the control law's SVD), so the
     condition number s_max / s_min needs no second SVD."""
@@ -190,6 +191,10 @@ def monitor_stops_batch(
     reasons = np.full(len(u), "", dtype=object)
     if clipped_streak_ticks > 0:
         reasons[clipped_ticks >= clipped_streak_ticks] = "clipped_streak"
+    if max_command > 0.0:
+        with np.errstate(invalid="ignore"):
+            too_large = np.abs(u).max(axis=1, initial=0.0) > max_command
+        reasons[too_large & (reasons == "")] = "command_limit"
     if max_condition > 0.0:
         ill = np.zeros(len(u), bool)
         ok = finite & (reasons == "")

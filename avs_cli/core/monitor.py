@@ -14,6 +14,9 @@ its Ĵ), never at the truth, and:
   ``error_floor_px`` and ``error_growth`` times its smallest value over the last
   ``error_window_ticks`` ticks;
   ``clipped_streak``: the command limit cut u(k) at ``clipped_streak_ticks`` ticks in a row;
+  ``command_limit``: some |u_j(k)| of the command to be sent (after the rate limit, so a
+  limited loop never trips it) exceeds ``max_command`` [joint unit per tick], an increment no
+  motor follows (the stop comes before it is sent: u(k) = 0);
   ``ill_conditioned``: the condition number of Ĵ_a (the task Jacobian of eq. (13)/(14))
   exceeds ``max_condition``;
   ``non_finite``: u(k) or Ĵ holds NaN or ±inf (always checked when the monitor is on).
@@ -27,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-STOP_REASONS = ("no_points", "error_growth", "clipped_streak", "ill_conditioned", "non_finite")
+STOP_REASONS = ("no_points", "error_growth", "clipped_streak", "command_limit", "ill_conditioned", "non_finite")
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,7 @@ class MonitorConfig:
     error_window_ticks: int = 60
     error_floor_px: float = 40.0
     clipped_streak_ticks: int = 0
+    max_command: float = 0.0
     max_condition: float = 0.0
 
 
@@ -105,6 +109,8 @@ def after_control(state: MonitorState, config: MonitorConfig, step: int, u: np.n
         reason = "non_finite"
     elif config.clipped_streak_ticks > 0 and clipped_ticks >= config.clipped_streak_ticks:
         reason = "clipped_streak"
+    elif config.max_command > 0.0 and u.size and float(np.max(np.abs(u))) > config.max_command:
+        reason = "command_limit"
     elif config.max_condition > 0.0 and np.linalg.cond(J_hats[0]) > config.max_condition:
         reason = "ill_conditioned"
     new = MonitorState(state.blind_ticks, clipped_ticks, state.errors_px, reason, step if reason else -1)

@@ -96,25 +96,38 @@ def _predict(src: np.ndarray, dst: np.ndarray, held: np.ndarray, which: np.ndarr
     return None if params is None else similarity_apply(params, src[which])
 
 
+def _leave_one_out_residuals(previous: np.ndarray, points: np.ndarray, held: np.ndarray) -> np.ndarray:
+    """(P,) distance [px] of each held point from where the similarity fitted to the *other* held
+    points (previous → points) puts it; inf for points not held. All P fits at once, in closed
+    form (centred sums: a = Σ X·Y / Σ|X|², b = Σ X×Y / Σ|X|², t = ȳ - [[a, -b], [b, a]] x̄)."""
+    count = len(points)
+    M = np.where(np.eye(count, dtype=bool), 0.0, held.astype(float)[None, :])  # fit i: others held
+    n = M.sum(axis=1)
+    x, y = previous, points
+    mx, my = (M @ x) / n[:, None], (M @ y) / n[:, None]
+    sxx = M @ np.einsum("ij,ij->i", x, x) - n * np.einsum("ij,ij->i", mx, mx)
+    sdot = M @ np.einsum("ij,ij->i", x, y) - n * np.einsum("ij,ij->i", mx, my)
+    scross = M @ (x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0]) - n * (mx[:, 0] * my[:, 1] - mx[:, 1] * my[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = sdot / sxx, scross / sxx
+    dx = x - mx
+    predicted = np.column_stack([a * dx[:, 0] - b * dx[:, 1], b * dx[:, 0] + a * dx[:, 1]]) + my
+    residual = np.hypot(*(points - predicted).T)
+    return np.where(held & np.isfinite(residual), residual, np.inf)
+
+
 def consistency_losses(previous: np.ndarray, points: np.ndarray, held: np.ndarray, limit_px: float) -> np.ndarray:
     """(P,) bool: held points that jumped (see the module docstring); ``previous``/``points`` (P, 2)."""
     jumped = np.zeros(len(points), bool)
     held = held.copy()
     while held.sum() > MIN_AFFINE_POINTS:
-        idx = np.flatnonzero(held)
-        residual = np.zeros(len(idx))
-        for j, i in enumerate(idx):
-            others = held.copy()
-            others[i] = False
-            only = np.zeros_like(held)
-            only[i] = True
-            predicted = _predict(previous, points, others, only)
-            residual[j] = 0.0 if predicted is None else float(np.hypot(*(points[i] - predicted[0])))
+        residual = _leave_one_out_residuals(previous, points, held)
+        residual[~held] = -np.inf
         worst = int(np.argmax(residual))
-        if residual[worst] <= limit_px:
+        if not residual[worst] > limit_px:
             break
-        jumped[idx[worst]] = True
-        held[idx[worst]] = False
+        jumped[worst] = True
+        held[worst] = False
     return jumped
 
 

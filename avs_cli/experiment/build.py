@@ -104,6 +104,7 @@ def monitor_config(s: Scenario) -> MonitorConfig:
         error_window_ticks=m.error_window_ticks,
         error_floor_px=m.error_floor_px,
         clipped_streak_ticks=m.clipped_streak_ticks,
+        max_command=m.max_command_deg * (np.pi / 180.0) / joint_unit_in_rad(s.units.joint),
         max_condition=m.max_condition,
     )
 

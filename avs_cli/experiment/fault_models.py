@@ -9,7 +9,7 @@ and what the pipeline was allowed to do.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Optional, Union
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -32,7 +32,7 @@ class _Windowed(_Strict):
     """A fault active for start_s <= t < end_s (end_s omitted: to the end of the run)."""
 
     start_s: float = Field(0.0, ge=0.0, le=MAX_FAULT_TIME_S)
-    end_s: Optional[float] = Field(None, gt=0.0, le=MAX_FAULT_TIME_S)
+    end_s: float | None = Field(None, gt=0.0, le=MAX_FAULT_TIME_S)
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -48,11 +48,11 @@ class OcclusionFault(_Windowed):
     """Markers hidden (drawn over where the sim projects them) or an image region covered."""
 
     kind: Literal["occlusion"]
-    markers: Optional[list[Annotated[int, Field(ge=0, le=63)]]] = Field(None, min_length=1, max_length=64)
+    markers: list[Annotated[int, Field(ge=0, le=63)]] | None = Field(None, min_length=1, max_length=64)
     #: [column, row, width, height] of the covered rectangle [px]
-    region_px: Optional[tuple[Annotated[int, Field(ge=0, le=8192)], ...]] = None
+    region_px: tuple[Annotated[int, Field(ge=0, le=8192)], ...] | None = None
     #: grey level of the occluder [0-255] (omitted: the plate's, so a marker simply vanishes)
-    grey: Optional[int] = Field(None, ge=0, le=255)
+    grey: int | None = Field(None, ge=0, le=255)
     #: radius of the disc drawn over a marker, in marker radii (covers its anti-aliased rim)
     cover_scale: float = Field(1.5, ge=1.0, le=5.0)
 
@@ -153,8 +153,8 @@ class ActuatorFault(_Windowed):
 
 
 FaultModel = Annotated[
-    Union[OcclusionFault, NoiseFault, LightingFault, BlurFault, DropFramesFault, LatencyFault,
-          CameraBumpFault, ActuatorFault],
+    OcclusionFault | NoiseFault | LightingFault | BlurFault | DropFramesFault | LatencyFault
+    | CameraBumpFault | ActuatorFault,
     Field(discriminator="kind"),
 ]
 FAULT_KINDS = ("occlusion", "noise", "lighting", "blur", "drop_frames", "latency", "camera_bump", "actuator")
@@ -165,10 +165,12 @@ class MonitorModel(_Strict):
 
     enabled: bool = True
     no_points_ticks: int = Field(60, ge=1, le=100_000)
-    error_growth: float = Field(0.0, ge=0.0, le=1e6)
+    error_growth: float = Field(3.0, ge=0.0, le=1e6)
     error_window_ticks: int = Field(60, ge=1, le=100_000)
     error_floor_px: float = Field(40.0, ge=0.0, le=1e6)
     clipped_streak_ticks: int = Field(0, ge=0, le=1_000_000)
+    #: the largest |u_j| per tick [deg, whatever units.joint]; 5 deg/tick = 150 deg/s at 33 ms
+    max_command_deg: float = Field(5.0, ge=0.0, le=1e6)
     max_condition: float = Field(1e6, ge=0.0, le=1e300)
 
 
@@ -213,7 +215,8 @@ def check_faults(faults, duration_s: float, n_markers: int, locked_joint: str) -
 # summary.json's fault sections (avs_cli.experiment.fault_metrics), named for ``expect:``
 for _name, _unit, _meaning in (
     ("safe_stop.stopped", "bool", "the divergence monitor stopped the arm"),
-    ("safe_stop.reason", "word", "why: none, no_points, error_growth, clipped_streak, ill_conditioned, non_finite"),
+    ("safe_stop.reason", "word", "why: none, no_points, error_growth, clipped_streak, command_limit, "
+                                 "ill_conditioned, non_finite"),
     ("safe_stop.t_s", "s", "when the arm was stopped (null: never)"),
     ("recovery.lost_score_ticks", "count", "ticks with a template lost by its score"),
     ("recovery.lost_jump_ticks", "count", "ticks with a template lost by a jump (consistency)"),
@@ -224,7 +227,8 @@ for _name, _unit, _meaning in (
     ("faults.detected", "bool", "a lost template was detected in some fault's window (+ 1 s)"),
     ("faults.max_detection_ticks", "count", "largest ticks from a fault's start to its detection"),
     ("faults.max_reacquire_ticks", "count", "largest ticks from a fault's end until every template is held"),
-    ("faults.max_back_s", "s", "largest time from a fault's end until the view is back (null: one never is)"),
+    ("faults.max_back_s", "s", "largest time from a fault's end until the view is back (null: one never is, "
+                               "or a fault lasts to the run's end)"),
     ("faults.peak_point_error_px", "px", "largest point error from a fault's start until the view is back"),
     ("robustness.verdict", "word", "tracked, recovered, stopped or failed"),
 ):

@@ -286,8 +286,9 @@ class StackedGroup:
         stops[:] = ""
         if self.monitoring and not hold_all:
             clipped_ticks = np.where(limited, clipped_ticks + 1, 0)
-            stops = batch.monitor_stops_batch(u_k, J_a, J_x, clipped_ticks, self.monitor.clipped_streak_ticks,
-                                              self.monitor.max_condition, singular[0] if singular else None)
+            stops = batch.monitor_stops_batch(applied, J_a, J_x, clipped_ticks, self.monitor.clipped_streak_ticks,
+                                              self.monitor.max_condition, singular[0] if singular else None,
+                                              getattr(self.monitor, "max_command", 0.0))
         hold = np.full(len(self.members), hold_all) | (stops != "")
         if np.any(hold):
             u_k = np.where(hold[:, None], 0.0, u_k)

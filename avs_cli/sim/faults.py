@@ -22,7 +22,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol, Union
+from typing import Literal, Protocol
 
 import cv2
 import numpy as np
@@ -131,7 +131,7 @@ class Actuator:
     kind: str = "actuator"
 
 
-Fault = Union[Occlusion, Noise, Lighting, Blur, DropFrames, Latency, CameraBump, Actuator]
+Fault = Occlusion | Noise | Lighting | Blur | DropFrames | Latency | CameraBump | Actuator
 
 
 def bump_transform(translation_m, rotation_deg) -> np.ndarray:
@@ -247,15 +247,18 @@ class FaultInjector:
         return image
 
     def _noise(self, image: np.ndarray, f: Noise) -> np.ndarray:
+        # OpenCV's generator fills the image-sized array (3-4x faster than numpy's), seeded at
+        # every tick from the injector's own stream: the same scenario and seed, the same noise
+        cv2.setRNGSeed(int(self._rng.integers(2**31)))
         if f.model == "gaussian":
-            noise = self._rng.standard_normal(image.shape, dtype=np.float32)
-            # I + std·n, rounded and saturated to 0..255 in one pass
-            return cv2.addWeighted(image.astype(np.float32), 1.0, noise, f.std, 0.0, dtype=cv2.CV_8U)
-        hit = self._rng.random(image.shape, dtype=np.float32) < f.rate
-        salt = self._rng.random(image.shape, dtype=np.float32) < 0.5
+            noise = np.empty(image.shape, np.float32)
+            cv2.randn(noise, 0.0, f.std)
+            return cv2.add(image, noise, dtype=cv2.CV_8U)  # rounded and saturated to 0..255
+        draw = np.empty(image.shape, np.uint16)
+        cv2.randu(draw, 0, 65536)
+        hit = draw < int(round(f.rate * 65536))
         image = image.copy()
-        image[hit & salt] = 255
-        image[hit & ~salt] = 0
+        image[hit] = np.where(draw[hit] & 1, 255, 0).astype(np.uint8)  # salt or pepper, evenly
         return image
 
     def _transport(self, k, t, image, active, level) -> tuple[np.ndarray, int, bool]:

@@ -134,7 +134,8 @@ def test_the_monitor_stops_on_a_streak_of_clipped_commands_and_on_an_ill_conditi
     assert mon.after_control(state, config, 1, u, True, (J_A0,)).state.stop_reason == "clipped_streak"
     singular = J_A0.copy()
     singular[3] = singular[2] * (1 + 1e-9)
-    assert mon.after_control(mon.MonitorState(), config, 0, u, False, (singular,)).state.stop_reason == "ill_conditioned"
+    stopped = mon.after_control(mon.MonitorState(), config, 0, u, False, (singular,)).state
+    assert stopped.stop_reason == "ill_conditioned"
 
 
 def test_a_disabled_monitor_never_holds():

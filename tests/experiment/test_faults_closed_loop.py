@@ -188,3 +188,15 @@ def test_a_bad_fault_is_one_line_in_the_scenarios_words(fault, message):
     with pytest.raises(ScenarioError, match="faults") as info:
         load_scenario(PAPER, [*BASE, f"faults={fault}"])
     assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_on_a_run_where_nothing_goes_wrong_the_recovery_defaults_leave_every_step_as_the_papers(tmp_path):
+    off = ["recovery.consistency_px=0", "recovery.reacquire_search_px=0", "recovery.masked_features=false",
+           "recovery.monitor.enabled=false"]
+    a = run_scenario(load_scenario(PAPER, BASE), tmp_path / "on", figures=False, stop_on_signals=False)
+    b = run_scenario(load_scenario(PAPER, [*BASE, *off]), tmp_path / "off", figures=False, stop_on_signals=False)
+    steps_a, steps_b = [t.servo for t in ticks(a)], [t.servo for t in ticks(b)]
+    assert len(steps_a) == len(steps_b) == 121 and not any(s.tracker_lost.any() for s in steps_a)
+    for x, y in zip(steps_a, steps_b, strict=True):
+        for name in ("points", "affine", "J_a_hat", "J_x_hat", "command", "command_applied", "tracker_scores"):
+            assert np.asarray(getattr(x, name)).tobytes() == np.asarray(getattr(y, name)).tobytes(), (x.step, name)
