@@ -1,5 +1,10 @@
 """The one way the project runs many closed-loop runs: run specs in, outcomes out.
 
+Beyond the agreed interface (additions only, all optional): ``RunSpec.timeout_s`` (a run's
+own limit, over ``map``'s), ``RunOutcome.oscillation_reversals``, ``LocalExecutor.pid_of`` and
+``worker_pids`` (monitoring, tests), ``DaskExecutor.start``, and ``make_executor`` taking a
+scheduler address to mean ``dask``.
+
 ``avs compare``, ``avs claims`` and ``avs batch`` describe each run as a :class:`RunSpec` (a
 scenario mapping with its overrides applied, plus a folder name) and hand the list to an
 :class:`Executor`, which yields one :class:`RunOutcome` per spec as soon as that run ends.
@@ -336,24 +341,29 @@ class LocalExecutor:
             self._workers.append(_Worker(self._context))
         start_failures = 0
         finished = False
+
+        def hand_out() -> None:
+            for w in self._workers:
+                if w.ready and w.task is None and pending:
+                    spec = pending.popleft()
+                    run_dir = out_root / spec.run_id
+                    if run_dir.exists():
+                        shutil.rmtree(run_dir)
+                    w.task = _Task(spec, run_dir, time.perf_counter(), _limit_s(spec, timeout_s))
+                    w.conn.send((spec, str(run_dir)))
+                    if on_start is not None:
+                        on_start(spec.run_id)
+
         try:
             while pending or any(w.task for w in self._workers):
-                for w in self._workers:
-                    if w.ready and w.task is None and pending:
-                        spec = pending.popleft()
-                        run_dir = out_root / spec.run_id
-                        if run_dir.exists():
-                            shutil.rmtree(run_dir)
-                        w.task = _Task(spec, run_dir, time.perf_counter(), _limit_s(spec, timeout_s))
-                        w.conn.send((spec, str(run_dir)))
-                        if on_start is not None:
-                            on_start(spec.run_id)
+                hand_out()
                 now = time.perf_counter()
                 deadlines = [w.task.started + w.task.limit_s for w in self._workers
                              if w.task is not None and w.task.limit_s is not None]
                 wait_s = min([_POLL_S, *(max(0.0, d - now) for d in deadlines)])
                 events = set(wait([w.conn for w in self._workers] + [w.process.sentinel for w in self._workers],
                                   timeout=wait_s))
+                ended: list[RunOutcome] = []
                 for i, w in enumerate(list(self._workers)):
                     outcome: RunOutcome | None = None
                     dead = False
@@ -389,7 +399,9 @@ class LocalExecutor:
                         w.kill()
                         self._workers[i] = _Worker(self._context)
                     if outcome is not None:
-                        yield outcome
+                        ended.append(outcome)
+                hand_out()  # the freed workers start their next runs while the caller handles these
+                yield from ended
             finished = True
         finally:
             if not finished and generation == self._generation:  # Ctrl-C, an error, or the caller stopped early

@@ -6,16 +6,16 @@ import json
 import time
 
 import pytest
-from testkit import PAPER, one_line_error
 from test_executor import SMALL, small_spec
+from testkit import PAPER, one_line_error
 
 pytest.importorskip("distributed", reason="the Dask executor needs the dask extra: pip install -e '.[dask]'")
 
-from typer.testing import CliRunner  # noqa: E402
+from typer.testing import CliRunner
 
-from avs_cli.cli import app  # noqa: E402
-from avs_cli.errors import ExecutorError  # noqa: E402
-from avs_cli.experiment.executor import (  # noqa: E402
+from avs_cli.cli import app
+from avs_cli.errors import ExecutorError
+from avs_cli.experiment.executor import (
     CONNECT_TIMEOUT_S,
     DaskExecutor,
     LocalExecutor,
@@ -42,8 +42,8 @@ def test_dask_and_local_processes_give_the_same_outcomes_and_the_files_arrive(cl
         here = {o.run_id: o for o in local.map(specs, tmp_path / "local")}
     there = {o.run_id: o for o in cluster.map(specs, tmp_path / "dask")}
     assert sorted(there) == sorted(here) == sorted(s.run_id for s in specs)
-    for run_id in here:
-        assert comparable(there[run_id]) == comparable(here[run_id])
+    for run_id, local_outcome in here.items():
+        assert comparable(there[run_id]) == comparable(local_outcome)
         assert there[run_id].status == "completed"
         folder = tmp_path / "dask" / run_id
         assert there[run_id].run_dir == folder
@@ -61,9 +61,10 @@ def test_a_dask_run_that_raises_is_failed_and_its_folder_still_arrives(cluster, 
 
 def test_an_unreachable_scheduler_is_one_error_line_before_any_run(tmp_path):
     start = time.monotonic()
-    with pytest.raises(ExecutorError, match=r"cannot reach the Dask scheduler at tcp://127.0.0.1:9 ") as raised:
-        with make_executor("dask", None, "tcp://127.0.0.1:9"):
-            pytest.fail("entered an executor without a scheduler")
+    unreachable = make_executor("dask", None, "tcp://127.0.0.1:9")
+    with pytest.raises(ExecutorError, match=r"cannot reach the Dask scheduler at tcp://127.0.0.1:9 ") as raised, \
+            unreachable:
+        pytest.fail("entered an executor without a scheduler")
     assert "\n" not in str(raised.value)
     assert time.monotonic() - start < CONNECT_TIMEOUT_S + 10
 
@@ -80,8 +81,8 @@ def test_avs_compare_with_an_unreachable_scheduler_is_one_line_and_exit_2(tmp_pa
 def test_avs_compare_runs_on_a_dask_local_cluster(tmp_path):
     args = ["compare", str(PAPER), "--grid", "controller.K_a[0]=0.03,0.1", "--executor", "dask", "--jobs", "2",
             "--out", str(tmp_path / "cmp"), "--quiet"]
-    for o in SMALL + ["duration_s=1.0", "target.motions=[{kind: translate, axis: right, amount: 0.05, "
-                                        "start_s: 0.25, end_s: 0.5}]"]:
+    motion = "[{kind: translate, axis: right, amount: 0.05, start_s: 0.25, end_s: 0.5}]"
+    for o in [*SMALL, "duration_s=1.0", f"target.motions={motion}"]:
         args += ["--set", o]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output

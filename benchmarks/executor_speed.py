@@ -1,0 +1,149 @@
+"""Executor speed and memory: many short closed-loop runs through the one seam.
+
+    python benchmarks/executor_speed.py [--repeats 3] [--parts abc] [--tiny-runs 200]
+
+(a) 8 short runs (128x128, ``--seconds`` simulated each, figures on) through LocalExecutor
+    with jobs=2 against jobs=1: wall time of the whole map, executor start included.
+(b) the same 8 runs on a Dask LocalCluster of 2 worker processes against LocalExecutor(2),
+    cluster start included (and reported on its own).
+(c) ``--tiny-runs`` tiny runs (64x64, 2 s simulated, keep_log=False, figures=False) through
+    LocalExecutor(2): the client's resident memory after the first outcome and after the
+    last (peak by ``resource.getrusage``, current by psutil when installed): it must stay flat.
+
+Wall times are medians of ``--repeats`` runs (the range in brackets). This is a benchmark, not
+a test: nothing here asserts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from avs_cli.experiment.executor import DaskExecutor, LocalExecutor, RunSpec
+from avs_cli.experiment.scenario import apply_override, load_raw
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "hosoda1998.yaml"
+
+
+def spec(run_id: str, side_px: int, seconds: float, *extra: str, figures: bool = True, keep_log: bool = True) -> RunSpec:
+    raw = load_raw(PAPER)
+    small = side_px < 100
+    motion = f"[{{kind: translate, axis: right, amount: 0.05, start_s: {seconds / 4}, end_s: {seconds / 2}}}]"
+    for assignment in (f"camera.width_px={side_px}", f"camera.height_px={side_px}",
+                       f"tracker.template_px={7 if small else 11}", f"tracker.search_px={4 if small else 6}",
+                       f"tracker.min_marker_area_px={2 if small else 4}", f"duration_s={seconds}",
+                       f"target.motions={motion}", *extra):
+        apply_override(raw, assignment)
+    return RunSpec(run_id, raw, f"{PAPER.name} [{run_id}]", figures=figures, keep_log=keep_log)
+
+
+def short_batch(seconds: float) -> list[RunSpec]:
+    gains = (0.01, 0.02, 0.03, 0.05, 0.08, 0.1, 0.2, 0.3)
+    return [spec(f"K_a0={g}", 128, seconds, f"controller.K_a[0]={g}", f"controller.K_a[1]={g}") for g in gains]
+
+
+def timed_map(make, specs: list[RunSpec]) -> tuple[float, float, list]:
+    """(wall s of start + map, wall s of the start alone, outcomes)."""
+    with tempfile.TemporaryDirectory(prefix="avs-bench-") as tmp:
+        t0 = time.perf_counter()
+        with make() as ex:
+            if isinstance(ex, DaskExecutor):
+                ex.start()
+            t1 = time.perf_counter()
+            outcomes = list(ex.map(specs, Path(tmp)))
+        t2 = time.perf_counter()
+    bad = [o for o in outcomes if o.status != "completed"]
+    if bad:
+        raise SystemExit(f"run {bad[0].run_id} {bad[0].status}: {bad[0].error}")
+    return t2 - t0, t1 - t0, outcomes
+
+
+def median_range(values: list[float]) -> str:
+    return f"{statistics.median(values):.1f} s ({min(values):.1f}-{max(values):.1f})"
+
+
+def part_ab(repeats: int, seconds: float, parts: str) -> dict:
+    specs = short_batch(seconds)
+    walls: dict[str, list[float]] = {"local1": [], "local2": [], "dask2": []}
+    starts: dict[str, list[float]] = {"local1": [], "local2": [], "dask2": []}
+    run_s: list[float] = []
+    makers = {"local1": lambda: LocalExecutor(1), "local2": lambda: LocalExecutor(2),
+              "dask2": lambda: DaskExecutor(n_workers=2)}
+    chosen = (["local1"] if "a" in parts else []) + ["local2"] + (["dask2"] if "b" in parts else [])
+    for r in range(repeats):
+        for name in chosen:  # interleaved, so a change in the machine's load hits every variant alike
+            wall, start, outcomes = timed_map(makers[name], specs)
+            walls[name].append(wall)
+            starts[name].append(start)
+            if name == "local1":
+                run_s += [o.wall_s for o in outcomes]
+            print(f"repeat {r + 1}: {name}: {wall:.1f} s (start {start:.1f} s)", flush=True)
+    out = {"runs": len(specs), "simulated_s_each": seconds, "walls_s": walls, "starts_s": starts}
+    if run_s:
+        out["run_work_s_median"] = statistics.median(run_s)
+    return out
+
+
+def rss() -> tuple[float, float | None]:
+    """(peak RSS MiB by getrusage, current RSS MiB by psutil or None)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+    try:
+        import psutil
+    except ImportError:
+        return peak, None
+    return peak, psutil.Process().memory_info().rss / 2**20
+
+
+def part_c(n: int) -> dict:
+    specs = [spec(f"tiny-{i:04d}", 64, 2.0, f"seed={i}", figures=False, keep_log=False) for i in range(n)]
+    samples = []
+    with tempfile.TemporaryDirectory(prefix="avs-bench-") as tmp, LocalExecutor(2) as ex:
+        t0 = time.perf_counter()
+        for k, outcome in enumerate(ex.map(specs, Path(tmp)), start=1):
+            if outcome.status != "completed":
+                raise SystemExit(f"run {outcome.run_id} {outcome.status}: {outcome.error}")
+            if k in (1, 10, n // 2, n):
+                peak, current = rss()
+                samples.append({"outcomes": k, "peak_rss_mib": round(peak, 1),
+                                "rss_mib": None if current is None else round(current, 1)})
+                print(f"after {k} outcomes: peak RSS {peak:.1f} MiB, current {current} MiB", flush=True)
+        wall = time.perf_counter() - t0
+    return {"runs": n, "wall_s": wall, "samples": samples}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--parts", default="abc", help="which parts to run: a, b and/or c")
+    parser.add_argument("--seconds", type=float, default=12.0, help="simulated seconds of each run in (a) and (b)")
+    parser.add_argument("--tiny-runs", type=int, default=200)
+    parser.add_argument("--json", type=Path, help="write the figures here too")
+    args = parser.parse_args()
+    result: dict = {}
+    if "a" in args.parts or "b" in args.parts:
+        result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts)
+        w = ab["walls_s"]
+        print(f"\n8 runs of {args.seconds:g} s at 128x128"
+              + (f" (one run's work: median {ab['run_work_s_median']:.1f} s)" if "run_work_s_median" in ab else ""))
+        for name in ("local1", "local2", "dask2"):
+            if w[name]:
+                print(f"  {name}: {median_range(w[name])}; start {median_range(ab['starts_s'][name])}")
+        if w["local1"]:
+            print(f"  (a) jobs=2 / jobs=1: {statistics.median(w['local2']) / statistics.median(w['local1']):.2f}")
+        if w["dask2"]:
+            print(f"  (b) dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}")
+    if "c" in args.parts:
+        result["c"] = part_c(args.tiny_runs)
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
