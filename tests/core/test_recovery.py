@@ -44,16 +44,25 @@ def test_points_that_move_together_are_all_consistent():
     assert not rec.consistency_losses(CENTRES, moved, np.ones(4, bool), limit_px=0.5).any()
 
 
-def test_the_tracker_reports_a_hidden_marker_lost_by_score_and_re_acquires_it_with_the_widened_search():
+def test_the_tracker_reports_a_hidden_marker_lost_by_score_and_keeps_its_last_position():
     recovery = rec.RecoveryConfig(consistency_px=4.0, reacquire_search_px=20)
     state = rec.with_wide_tiles(register(scene(CENTRES), CENTRES, CONFIG), recovery)
-    state, _, _, lost, status = rec.track_checked(state, scene(CENTRES, hidden=(1,)), CONFIG, recovery)
+    state, points, _, lost, status = rec.track_checked(state, scene(CENTRES, hidden=(1,)), CONFIG, recovery)
     assert lost.tolist() == [False, True, False, False]
-    assert status[1] == rec.TRACK_LOST_SCORE
-    # back into view 10 px further right: out of the normal ±5 px search, inside the widened one
-    shifted = CENTRES + [10.0, 0.0]
-    _, points, _, lost, status = rec.track_checked(state, scene(shifted, hidden=(0, 2, 3)), CONFIG, recovery)
-    assert status.tolist()[1] in (rec.TRACK_LOST_SCORE, rec.TRACK_REACQUIRED)  # the others are gone now
+    assert status.tolist() == [rec.TRACK_HELD, rec.TRACK_LOST_SCORE, rec.TRACK_HELD, rec.TRACK_HELD]
+    np.testing.assert_array_equal(points[1], CENTRES[1])
+
+
+def test_a_template_that_follows_a_look_alike_off_its_marker_is_lost_by_consistency():
+    recovery = rec.RecoveryConfig(consistency_px=2.0)
+    state = register(scene(CENTRES), CENTRES, CONFIG)
+    moved = CENTRES.copy()
+    moved[2] += [4.0, 0.0]  # marker 2 replaced by a look-alike 4 px to its right; the rest still
+    _, points, _, lost, status = rec.track_checked(state, scene(moved), CONFIG, recovery)
+    assert status.tolist() == [rec.TRACK_HELD, rec.TRACK_HELD, rec.TRACK_LOST_JUMP, rec.TRACK_HELD]
+    assert lost[2] and np.array_equal(points[2], CENTRES[2])
+    _, _, _, lost_paper, _ = rec.track_checked(state, scene(moved), CONFIG, rec.RecoveryConfig())
+    assert not lost_paper.any()  # the paper's tracker follows the look-alike
 
 
 def test_a_lost_template_is_found_again_where_the_held_points_motion_puts_it():
