@@ -293,7 +293,8 @@ def servo_update(
     u_applied, clipped = limit_command(u, params.controller.rate_limit, params.controller.limit_mode)
     monitor_state = verdict.state
     if not verdict.hold:
-        after = mon.after_control(monitor_state, params.monitor, state.step, u, clipped,
+        # the command that would be sent (after the rate limit) is what must stay followable
+        after = mon.after_control(monitor_state, params.monitor, state.step, u_applied, clipped,
                                   (est_a.J_hat, est_x.J_hat))
         monitor_state, hold = after.state, after.hold
     else:

@@ -26,6 +26,7 @@ from avs_cli.experiment.metrics import strict_json_values, summarize, summary_js
 from avs_cli.experiment.plots import affine_figure, points_figure
 from avs_cli.experiment.scenario import Scenario, resolved_yaml
 from avs_cli.experiment.trace import Trace, TraceBuilder
+from avs_cli.experiment.verdicts import judged
 from avs_cli.experiment.scene import link_transforms, log_scene
 from avs_cli.experiment.truth import truth_step
 from avs_cli.experiment.study_metrics import StudyRecorder
@@ -262,6 +263,7 @@ def _run_in(
     if len(trace):
         summary.update(fault_summary(built, scenario, outcome))
         summary.update(study.summary(built, summary))
+    summary = judged(summary, built if len(trace) else None, scenario)
     summary = strict_json_values(summary)  # strict JSON: NaN and infinity become null, listed in non_finite
     write_atomic(out_dir / "summary.json", summary_json(summary))
     if figures and len(trace):

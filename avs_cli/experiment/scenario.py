@@ -9,17 +9,23 @@ field and what is wrong.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from avs_cli.errors import ScenarioError
+from avs_cli.experiment import limits
 from avs_cli.experiment.fault_models import FaultModel, RecoveryModel, check_faults
+from avs_cli.experiment.inputs import regular_file
+from avs_cli.experiment.validation import YamlProblem, format_errors, load_yaml, yaml_problem
 
-Matrix = list[list[float]]
+#: every matrix, gain and estimator number: finite (the models refuse NaN and ±inf) and bounded
+Num = Annotated[float, Field(ge=-limits.MAX_ABS_ENTRY, le=limits.MAX_ABS_ENTRY)]
+Matrix = list[list[Num]]
 AXIS_NAMES: dict[str, tuple[float, float, float]] = {
     # directions in the initial camera frame: x right in the image, y down, z away
     "right": (1.0, 0.0, 0.0),
@@ -34,7 +40,7 @@ PA10_JOINT_NAMES = ("S1", "S2", "S3", "E1", "E2", "W1", "W2")
 
 
 class StrictModel(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class UnitsModel(StrictModel):
@@ -46,23 +52,23 @@ class UnitsModel(StrictModel):
     #: unit of λ inside the servo: ``1`` (the paper) or ``percent`` (λ × 100, so its row of
     #: Ĵ_a, its error and its gain act on a number 100 times larger; logs keep λ in 1)
     lambda_: Literal["1", "percent"] = Field("1", alias="lambda")
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
 
 
 class CameraModel(StrictModel):
-    width_px: int = Field(512, ge=32, le=4096)
-    height_px: int = Field(512, ge=32, le=4096)
+    width_px: int = Field(512, ge=limits.MIN_IMAGE_PX, le=limits.MAX_IMAGE_PX)
+    height_px: int = Field(512, ge=limits.MIN_IMAGE_PX, le=limits.MAX_IMAGE_PX)
     fov_deg: float = Field(40.0, gt=1.0, lt=170.0)
-    offset_m: float = Field(0.08, ge=0.0)
+    offset_m: float = Field(0.08, ge=0.0, le=limits.MAX_CAMERA_OFFSET_M)
     #: std of additive Gaussian pixel noise [grey levels], drawn from the scenario seed
-    noise_std: float = Field(0.0, ge=0.0)
+    noise_std: float = Field(0.0, ge=0.0, le=limits.MAX_NOISE_STD)
     #: the image model: pybullet's tiny renderer or the projective warp of the target's texture
     #: (avs_cli.sim.warp_camera); the arm, motors and poses are pybullet's either way
     renderer: Literal["pybullet", "warp"] = "warp"
 
 
 class ArmModel(StrictModel):
-    start_deg: dict[str, float] = Field(default_factory=lambda: {"S2": 20.0, "E1": 40.0, "W1": 30.0})
+    start_deg: dict[str, Annotated[float, Field(ge=-limits.MAX_JOINT_DEG, le=limits.MAX_JOINT_DEG)]] = Field(default_factory=lambda: {"S2": 20.0, "E1": 40.0, "W1": 30.0})
     locked_joint: str = "S3"
     physics_substeps: int = Field(8, ge=1, le=1000)
     gravity: bool = True
@@ -82,7 +88,7 @@ class ArmModel(StrictModel):
     def _known_locked(cls, value: str) -> str:
         # "none": all seven joints controlled (an option; the paper locks one, S3 by default)
         if value not in PA10_JOINT_NAMES and value != "none":
-            raise ValueError(f"must be one of {list(PA10_JOINT_NAMES)} or none, got {value!r}")
+            raise ValueError(f"must be one of {', '.join(PA10_JOINT_NAMES)} or none, got {value!r}")
         return value
 
 
@@ -91,10 +97,10 @@ class MotionModel(StrictModel):
     ``amount`` degrees about ``axis`` (a name or a 3-vector in the initial camera frame)."""
 
     kind: Literal["translate", "rotate"]
-    axis: Union[Literal["right", "left", "up", "down", "away", "toward", "optical"], tuple[float, float, float]]
+    axis: Union[Literal["right", "left", "up", "down", "away", "toward", "optical"], tuple[Num, Num, Num]]
     amount: float
-    start_s: float = Field(ge=0.0)
-    end_s: float
+    start_s: float = Field(ge=0.0, le=limits.MAX_DURATION_S)
+    end_s: float = Field(le=limits.MAX_DURATION_S)
     profile: Literal["cosine", "triangle"] = "cosine"
 
     @model_validator(mode="after")
@@ -103,6 +109,10 @@ class MotionModel(StrictModel):
             raise ValueError(f"end_s ({self.end_s}) must be after start_s ({self.start_s})")
         if not isinstance(self.axis, str) and np.linalg.norm(self.axis) == 0.0:
             raise ValueError("axis must not be the zero vector")
+        largest, unit = ((limits.MAX_TRANSLATION_M, "m") if self.kind == "translate"
+                         else (limits.MAX_ROTATION_DEG, "deg"))
+        if abs(self.amount) > largest:
+            raise ValueError(f"amount: a {self.kind} of {self.amount:g} {unit}; the limit is {largest:g} {unit}")
         return self
 
     def axis_vector(self) -> tuple[float, float, float]:
@@ -111,21 +121,21 @@ class MotionModel(StrictModel):
 
 
 class TargetModel(StrictModel):
-    distance_m: float = Field(2.0, gt=0.2)
-    size_m: float = Field(0.5, gt=0.0)
-    marker_spacing_m: float = Field(0.3, gt=0.0)
-    marker_radius_m: float = Field(0.03, gt=0.0)
-    motions: list[MotionModel] = Field(default_factory=list)
+    distance_m: float = Field(2.0, gt=0.2, le=limits.MAX_DISTANCE_M)
+    size_m: float = Field(0.5, gt=0.0, le=limits.MAX_LENGTH_M)
+    marker_spacing_m: float = Field(0.3, gt=0.0, le=limits.MAX_LENGTH_M)
+    marker_radius_m: float = Field(0.03, gt=0.0, le=limits.MAX_LENGTH_M)
+    motions: list[MotionModel] = Field(default_factory=list, max_length=limits.MAX_MOTIONS)
 
 
 class TrackerModel(StrictModel):
-    template_px: int = Field(21, ge=5)
-    search_px: int = Field(12, ge=1)
-    lost_score: float = Field(40.0, gt=0.0)
+    template_px: int = Field(21, ge=5, le=limits.MAX_TEMPLATE_PX)
+    search_px: int = Field(12, ge=1, le=limits.MAX_SEARCH_PX)
+    lost_score: float = Field(40.0, gt=0.0, le=limits.MAX_ABS_ENTRY)
     subpixel: bool = True
-    n_markers: int = Field(4, ge=3)
+    n_markers: int = Field(4, ge=3, le=limits.MAX_MARKERS)
     dark_threshold: int = Field(100, ge=1, le=254)
-    min_marker_area_px: int = Field(8, ge=1)
+    min_marker_area_px: int = Field(8, ge=1, le=limits.MAX_IMAGE_PX**2)
 
     @field_validator("template_px")
     @classmethod
@@ -144,10 +154,10 @@ class EstimatorModel(StrictModel):
     values); ``W0``: W_i(0) = W0·I; ``kind``: fixed W (Broyden-type) or rls (covariance)."""
 
     kind: Literal["fixed", "rls"] = "fixed"
-    rho_a: Union[float, list[float]] = 1.0
-    rho_x: Union[float, list[float]] = 1.0
-    W0: float = Field(1.0, gt=0.0)
-    min_command_norm: float = Field(0.0, ge=0.0)
+    rho_a: Union[Num, list[Num]] = 1.0
+    rho_x: Union[Num, list[Num]] = 1.0
+    W0: float = Field(1.0, gt=0.0, le=limits.MAX_ABS_ENTRY)
+    min_command_norm: float = Field(0.0, ge=0.0, le=limits.MAX_ABS_ENTRY)
 
 
 class ExcitationModel(StrictModel):
@@ -155,7 +165,7 @@ class ExcitationModel(StrictModel):
     (avs_cli.core.controller.excitation): ``amplitude_deg`` per tick and joint."""
 
     amplitude_deg: float = Field(gt=0.0, le=10.0)
-    until_s: float = Field(gt=0.0)
+    until_s: float = Field(gt=0.0, le=limits.MAX_DURATION_S)
 
 
 class ControllerModel(StrictModel):
@@ -168,25 +178,25 @@ class ControllerModel(StrictModel):
     law: Literal["eq5", "eq13", "eq14", "oracle_ibvs"] = "eq14"
     J_a0: Union[Matrix, Literal["from_J_x0"]]
     J_x0: Matrix
-    K_a: Union[list[float], Matrix] = Field(default_factory=lambda: [0.03, 0.03, 0.8, 1.5])
-    K_x: Union[float, list[float], Matrix] = 0.001
-    k_r: Union[list[float], Literal["joint_limit_avoidance"], None] = None
-    k_r_gain: float = Field(1.0, gt=0.0)
+    K_a: Union[Num, list[Num], Matrix] = Field(default_factory=lambda: [0.03, 0.03, 0.8, 1.5])
+    K_x: Union[Num, list[Num], Matrix] = 0.001
+    k_r: Union[list[Num], Literal["joint_limit_avoidance"], None] = None
+    k_r_gain: float = Field(1.0, gt=0.0, le=limits.MAX_ABS_ENTRY)
     excitation: Union[ExcitationModel, None] = None
     rcond: float = Field(1e-6, gt=0.0, lt=1.0)
-    null_damping: float = Field(0.0, ge=0.0)
-    rate_limit: float = Field(0.0, ge=0.0)
+    null_damping: float = Field(0.0, ge=0.0, le=limits.MAX_ABS_ENTRY)
+    rate_limit: float = Field(0.0, ge=0.0, le=limits.MAX_ABS_ENTRY)
     limit_mode: Literal["scale", "clip"] = "scale"
 
 
 class ToleranceModel(StrictModel):
     """When is the view "back": thresholds used by the metrics (summary.json)."""
 
-    d_px: float = Field(2.0, gt=0.0)
-    lambda_: float = Field(0.01, gt=0.0, alias="lambda")
-    phi_deg: float = Field(0.5, gt=0.0)
-    points_px: float = Field(5.0, gt=0.0)
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    d_px: float = Field(2.0, gt=0.0, le=limits.MAX_ABS_ENTRY)
+    lambda_: float = Field(0.01, gt=0.0, le=limits.MAX_ABS_ENTRY, alias="lambda")
+    phi_deg: float = Field(0.5, gt=0.0, le=limits.MAX_ABS_ENTRY)
+    points_px: float = Field(5.0, gt=0.0, le=limits.MAX_ABS_ENTRY)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
 
 
 class LogModel(StrictModel):
@@ -195,18 +205,18 @@ class LogModel(StrictModel):
 
     format: Literal["mcap", "rosbag2", "rosbag1"] = "mcap"
     storage: Literal["mcap", "sqlite3"] = "mcap"
-    start_epoch_ns: int = Field(1_700_000_000_000_000_000, ge=0)
+    start_epoch_ns: int = Field(1_700_000_000_000_000_000, ge=0, le=limits.MAX_EPOCH_NS)
 
 
 class Scenario(StrictModel):
     """A whole experiment. See the README's scenario reference for every field."""
 
     # first character not a dot: "..", "." or ".x" would leave results/ or hide the run
-    name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
-    description: str = ""
-    seed: int = 0
-    duration_s: float = Field(gt=0.0)
-    period_s: float = Field(0.033, gt=0.0, le=1.0)
+    name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$", max_length=limits.MAX_NAME_CHARS)
+    description: str = Field("", max_length=limits.MAX_DESCRIPTION_CHARS)
+    seed: int = Field(0, ge=0, le=limits.MAX_SEED)
+    duration_s: float = Field(gt=0.0, le=limits.MAX_DURATION_S)
+    period_s: float = Field(0.033, ge=limits.MIN_PERIOD_S, le=limits.MAX_PERIOD_S)
     units: UnitsModel = Field(default_factory=UnitsModel)
     camera: CameraModel = Field(default_factory=CameraModel)
     arm: ArmModel = Field(default_factory=ArmModel)
@@ -221,6 +231,8 @@ class Scenario(StrictModel):
     faults: list[FaultModel] = Field(default_factory=list)
     #: what the pipeline does about a view that goes wrong (each part switchable off)
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)
+    #: what the run must show, one line each (avs_cli.experiment.expect); none: no pass/fail verdict
+    expect: list[str] = Field(default_factory=list)
 
     @property
     def n_joints(self) -> int:
@@ -243,6 +255,7 @@ class Scenario(StrictModel):
         if self.n_ticks < 2:
             raise ValueError(f"duration_s = {self.duration_s} is less than two periods")
         check_faults(self.faults, self.duration_s, self.tracker.n_markers, self.arm.locked_joint)
+        check_budget(self)
         return self
 
     # ---- conversions at the edge -------------------------------------------------------
@@ -251,6 +264,31 @@ class Scenario(StrictModel):
 
     def K_x_matrix(self) -> np.ndarray:
         return gain_matrix("controller.K_x", self.controller.K_x, 2 * self.tracker.n_markers)
+
+
+def check_budget(s: Scenario) -> None:
+    """Refuse a run that would not fit in time or on disk, or whose search window does not
+    fit in the image (ValueError naming the fields, with the estimate and the limit)."""
+    ticks = s.duration_s / s.period_s
+    if ticks > limits.MAX_TICKS:
+        raise ValueError(
+            f"duration_s: duration_s / period_s = {ticks:.3g} ticks; the limit is {limits.MAX_TICKS:.3g} "
+            "(limits.MAX_TICKS): shorten the run or lengthen the period"
+        )
+    size = limits.estimated_log_bytes(s.n_ticks, s.camera.width_px, s.camera.height_px)
+    if size > limits.MAX_LOG_BYTES:
+        raise ValueError(
+            f"duration_s: the log would take about {limits.human_bytes(size)} on disk ({s.n_ticks} ticks of "
+            f"{s.camera.width_px}x{s.camera.height_px} images); the limit is {limits.human_bytes(limits.MAX_LOG_BYTES)} "
+            "(limits.MAX_LOG_BYTES)"
+        )
+    window = s.tracker.template_px + 2 * s.tracker.search_px
+    side = min(s.camera.width_px, s.camera.height_px)
+    if window > side:
+        raise ValueError(
+            f"tracker.search_px: template_px + 2 x search_px = {window} px does not fit in the "
+            f"{s.camera.width_px}x{s.camera.height_px} image"
+        )
 
 
 def check_servo_shapes(c: ControllerModel, e: EstimatorModel, n: int, m: int, extendable: bool = False) -> None:
@@ -286,11 +324,13 @@ def check_matrix(name: str, value: Matrix, shape: tuple[int, int]) -> None:
     rows = len(value)
     cols = {len(r) for r in value}
     if rows != shape[0] or cols != {shape[1]}:
-        got = f"{rows}x{sorted(cols)[0] if len(cols) == 1 else sorted(cols)}"
+        got = f"{rows}x{sorted(cols)[0]}" if len(cols) == 1 else f"{rows} rows of lengths {sorted(cols)} (ragged)"
         raise ValueError(f"{name}: must be {shape[0]}x{shape[1]}, got {got}")
 
 
 def gain_matrix(name: str, value: Any, size: int) -> np.ndarray:
+    if isinstance(value, (list, tuple)) and any(isinstance(r, (list, tuple)) for r in value):
+        check_matrix(name, value, (size, size))  # a ragged matrix: say so, with the field
     arr = np.asarray(value, float)
     if arr.ndim == 0:
         K = float(arr) * np.eye(size)
@@ -318,8 +358,8 @@ def _per_row(name: str, value: Any, size: int, kind: str) -> None:
 
 # ---- loading and overrides ------------------------------------------------------------
 
-_SET_RE = re.compile(r"^([A-Za-z_][\w]*(?:\[\d+\])?(?:\.[A-Za-z_][\w]*(?:\[\d+\])?)*)=(.*)$", re.S)
-_PART_RE = re.compile(r"^([A-Za-z_]\w*)(?:\[(\d+)\])?$")
+_SET_RE = re.compile(r"^([A-Za-z_][\w]*(?:\[\d+\])*(?:\.[A-Za-z_][\w]*(?:\[\d+\])*)*)=(.*)$", re.S)
+_PART_RE = re.compile(r"^([A-Za-z_]\w*)((?:\[\d+\])*)$")
 
 
 def apply_override(raw: dict[str, Any], assignment: str) -> None:
@@ -329,68 +369,69 @@ def apply_override(raw: dict[str, Any], assignment: str) -> None:
         raise ScenarioError(f"--set {assignment!r}: expected KEY.PATH=VALUE, e.g. controller.K_a='[0.05,0.05,0.8,1.5]'")
     path, text = match.group(1), match.group(2)
     try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"--set {path}: value {text!r} is not valid YAML ({exc.__class__.__name__})") from None
+        value = load_yaml(text)
+    except (yaml.YAMLError, YamlProblem) as exc:
+        raise ScenarioError(f"--set {path}: the value is {yaml_problem(exc)}") from None
     parts = path.split(".")
     node: Any = raw
     for depth, part in enumerate(parts):
-        name, index = _PART_RE.match(part).groups()
+        name, brackets = _PART_RE.match(part).groups()  # type: ignore[union-attr]
+        indices = [int(i) for i in re.findall(r"\d+", brackets)]
         last = depth == len(parts) - 1
         if not isinstance(node, dict):
             raise ScenarioError(f"--set {path}: {'.'.join(parts[:depth])} is not a mapping")
-        if index is None:
+        if not indices:
             if last:
                 node[name] = value
             else:
                 node = node.setdefault(name, {})
             continue
-        seq = node.get(name)
-        if not isinstance(seq, list) or int(index) >= len(seq):
-            raise ScenarioError(f"--set {path}: {name} has no element [{index}]")
+        holder, key, where = node, name, name
+        for index in indices:
+            seq = holder.get(key) if isinstance(holder, dict) else holder[key]
+            if not isinstance(seq, list) or index >= len(seq):
+                raise ScenarioError(f"--set {path}: {where} has no element [{index}]")
+            holder, key, where = seq, index, f"{where}[{index}]"
         if last:
-            seq[int(index)] = value
+            holder[key] = value
         else:
-            node = seq[int(index)]
+            node = holder[key]
 
 
-def format_validation_error(source: str, exc: ValidationError) -> str:
-    err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"])
-    msg = err["msg"].removeprefix("Value error, ")
-    if err["type"] == "extra_forbidden":
-        msg = "unknown key (check the spelling; see the README's scenario reference)"
-    elif err["type"] == "missing":
-        msg = "required field is missing"
-    where = f"{source}: {loc}: " if loc else f"{source}: "
-    extra = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
-    return f"{where}{msg}{extra}"
+def format_validation_error(source: str, exc: ValidationError, overrides: Sequence[str] = (),
+                            model: type[BaseModel] | None = None) -> str:
+    """One line in the scenario's words (see avs_cli.experiment.validation); a problem a
+    ``--set`` in ``overrides`` put there is blamed on that ``--set``."""
+    return format_errors(source, exc, model or Scenario, overrides)
 
 
-def scenario_from_mapping(raw: Any, source: str = "<scenario>") -> Scenario:
+def scenario_from_mapping(raw: Any, source: str = "<scenario>", overrides: Sequence[str] = ()) -> Scenario:
     if not isinstance(raw, dict):
         raise ScenarioError(f"{source}: a scenario is a YAML mapping, got {type(raw).__name__}")
     try:
-        return Scenario.model_validate(raw)
+        scenario = Scenario.model_validate(raw)
     except ValidationError as exc:
-        raise ScenarioError(format_validation_error(source, exc)) from None
+        raise ScenarioError(format_validation_error(source, exc, overrides)) from None
+    from avs_cli.experiment.expect import for_scenario  # expect reads phases, which read Scenario
+
+    for_scenario(scenario, source)
+    return scenario
 
 
-def load_raw(path: Path) -> dict[str, Any]:
+def load_raw(path: Path, what: str = "scenario") -> dict[str, Any]:
+    """The YAML mapping in ``path`` (a ``what`` file: scenario, gain, setup); ScenarioError
+    (one line) for a missing or non-regular file, unreadable text, bad or duplicate-key YAML."""
+    regular_file(Path(path), what)  # before opening: a FIFO would block the read forever
     try:
         text = Path(path).read_text()
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario ({exc.__class__.__name__})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read the {what} ({exc.__class__.__name__})") from None
     try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise ScenarioError(f"{path}: not valid YAML{where}") from None
+        raw = load_yaml(text)
+    except (yaml.YAMLError, YamlProblem) as exc:
+        raise ScenarioError(f"{path}: {yaml_problem(exc)}") from None
     if not isinstance(raw, dict):
-        raise ScenarioError(f"{path}: a scenario is a YAML mapping, got {type(raw).__name__}")
+        raise ScenarioError(f"{path}: a {what} file is a YAML mapping, got {type(raw).__name__}")
     return raw
 
 
@@ -399,14 +440,14 @@ def load_scenario(path: Path, overrides: list[str] | tuple[str, ...] = ()) -> Sc
     raw = load_raw(path)
     for assignment in overrides:
         apply_override(raw, assignment)
-    return scenario_from_mapping(raw, str(path))
+    return scenario_from_mapping(raw, str(path), overrides)
 
 
 def scenario_from_yaml(text: str, source: str = "<embedded scenario>") -> Scenario:
     try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError:
-        raise ScenarioError(f"{source}: not valid YAML") from None
+        raw = load_yaml(text)
+    except (yaml.YAMLError, YamlProblem) as exc:
+        raise ScenarioError(f"{source}: {yaml_problem(exc)}") from None
     return scenario_from_mapping(raw, source)
 
 
