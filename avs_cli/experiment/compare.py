@@ -241,8 +241,7 @@ def compare_offline(
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for g, run in zip(gain_sets, runs):
-        cmd = np.asarray([s.command_applied for s in run.steps]) if run.steps else np.zeros((0, rec_cmd.shape[1]))
-        raw = np.asarray([s.command for s in run.steps]) if run.steps else cmd
+        cmd, raw = run.command_applied, run.command  # (T, n), without building the step records
         n = len(cmd)
         finite = bool(np.all(np.isfinite(raw)))
         huge = bool(n and finite and np.max(np.abs(raw)) > DIVERGED_COMMAND)
@@ -261,7 +260,7 @@ def compare_offline(
     write_outputs(rows, runs[0].scenario, out_dir, open_loop=True)
     command_overlay_figure(
         t_s, rec_cmd,
-        {r.label: np.asarray([s.command_applied for s in run.steps]) for r, run in zip(rows, runs) if run.steps},
+        {r.label: run.command_applied for r, run in zip(rows, runs) if len(run.command_applied)},
         joints, runs[0].scenario, out_dir / "overlay.png",
         title=f"{runs[0].scenario.name}: applied commands per gain set, OPEN LOOP over {Path(log).name}",
     )
@@ -291,7 +290,7 @@ def row_record(row: CompareRow) -> dict:
             "commands_clipped": s.get("commands_clipped"),
             "tracker_losses": sum(p["tracker_losses"] for p in s.get("phases", [])),
             "estimate_growth": s.get("estimate_growth"),
-            "paper_checks_pass": s.get("paper_checks_pass"),
+            "expectations_pass": s.get("expectations_pass"),
             "phases": [
                 {k: p.get(k) for k in ("name", "peak", "rms", "peak_point_error_px", "return_time_s",
                                        "back", "commands_clipped", "tracker_losses")}

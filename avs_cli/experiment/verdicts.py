@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from avs_cli.experiment import expect
 from avs_cli.experiment.metrics import FEATURES, _tolerances, phases
 from avs_cli.experiment.scenario import Scenario
 from avs_cli.experiment.trace import Trace
@@ -55,3 +56,14 @@ def verdict(summary: dict | None, trace: Trace | None, scenario: Scenario, error
         return "sluggish"
     return "tracked"
 
+
+def judged(summary: dict, trace: Trace | None, scenario: Scenario, error: str | None = None) -> dict:
+    """The summary with its verdict, the oscillation count, and the scenario's ``expect:``
+    lines judged (``expectations``; ``expectations_pass`` is null when there are none)."""
+    out = dict(summary)
+    out["verdict"] = verdict(summary, trace, scenario, error)
+    out["oscillation_reversals"] = oscillation(trace, scenario) if trace is not None and len(trace.t_s) else None
+    lines, keys = expect.for_scenario(scenario)
+    out["expectations"] = expect.evaluate(lines, out, keys)
+    out["expectations_pass"] = expect.all_pass(out["expectations"])
+    return out
