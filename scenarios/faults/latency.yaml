@@ -49,5 +49,9 @@ faults:
 expect:
   - outcome == completed
   - recovery.nonfinite_commands == 0
-  - safe_stop.stopped == false
-  - robustness.verdict in [tracked, recovered]
+  # Measured: two frames of delay make the paper's gains unstable in the rotation (46-52 s);
+  # the point error grows to ~50 px and the monitor stops the arm (error_growth) at 53.7 s.
+  - safe_stop.reason == error_growth
+  - safe_stop.t_s > 46 s
+  - phase[right].back == true
+  - phase[up].back == true
