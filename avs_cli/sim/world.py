@@ -639,20 +639,3 @@ class World:
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise SimError(f"bump_camera needs a finite 4x4 transform, got shape {T.shape}")
         self._f_T_c = self._f_T_c @ T
-
-    # ------------------------------------------------------------------ faults
-
-    def marker_radius_px(self) -> FloatArray:
-        """(4,) projected radius [px] of each marker disc at the current poses (f·r / depth)."""
-        w_T_c = self.w_T_c()
-        depth = (self.marker_points_world() - w_T_c[:3, 3]) @ w_T_c[:3, 2]
-        return self._K[1, 1] * self._config.target.marker_radius_m / np.maximum(depth, 1e-9)
-
-    def bump_camera(self, c_T_bumped: npt.ArrayLike) -> None:
-        """Move the camera on its mount by ``c_T_bumped`` (4, 4), given in the camera frame, for
-        the rest of the run (a fault: avs_cli.sim.faults). Rendering and truth follow it."""
-        self._cid()
-        T = np.asarray(c_T_bumped, dtype=np.float64)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise SimError(f"bump_camera needs a finite 4x4 transform, got shape {T.shape}")
-        self._f_T_c = self._f_T_c @ T
