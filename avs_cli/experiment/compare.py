@@ -13,9 +13,10 @@ before any run starts (bad input is one error line); a run that raises or diverg
 
 Verdicts (closed loop), the first rule that applies:
 
-- *diverged*: the run raised, stopped early (``outcome`` not ``completed``), or its estimate
+- *diverged*: the run raised, stopped early (``outcome`` not ``completed``), its estimate
   diverged (summary ``estimate_diverging``: ‖Ĵ‖ grew more than 100-fold or a command was not
-  finite);
+  finite), or the divergence monitor stopped the arm (summary ``safe_stop.stopped``: the loop
+  was lost and held still, not tracking);
 - *lost track*: the tracker lost a template at some tick (summary ``tracker_lost_any``);
 - *oscillating*: in some phase, some feature error (d_x, d_y, λ-1, φ) swings beyond its
   tolerance with alternating sign at least ``OSCILLATION_REVERSALS`` times (a there-and-back

@@ -46,7 +46,8 @@ def verdict(summary: dict | None, trace: Trace | None, scenario: Scenario, error
     """The closed-loop verdict of one run, by the rules in ``avs_cli.experiment.compare``'s docstring."""
     if error is not None or summary is None or trace is None or not len(trace.t_s):
         return FAILED_VERDICT
-    if not summary.get("outcome", "").startswith("completed") or summary.get("estimate_diverging"):
+    if not summary.get("outcome", "").startswith("completed") or summary.get("estimate_diverging") or (
+            (summary.get("safe_stop") or {}).get("stopped")):
         return "diverged"
     if summary.get("tracker_lost_any"):
         return "lost track"
