@@ -51,6 +51,8 @@ def compare_command(
     out_dir: Annotated[
         Path | None, typer.Option("--out", "-o", help="Output folder [default: results/<scenario>/compare-<time>].")
     ] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Replace an existing non-empty --out folder (atomically, when the comparison ends).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
     extra: Annotated[
         list[Path] | None,
@@ -89,14 +91,15 @@ def compare_command(
         if out_dir is None:
             out_dir = offline.parent / f"compare-offline-{stamp}"
         with progress_bar("avs compare --offline (open loop)", 0, enabled=not quiet) as progress:
-            rows = compare_offline(offline, sets, out_dir, progress=progress)
+            rows = compare_offline(offline, sets, out_dir, progress=progress, force=force)
     else:
         scenarios = validate(scenario, set_ or [], sets)
         if out_dir is None:
             out_dir = Path("results") / scenarios[0].name / f"compare-{stamp}"
         with make_executor(executor, jobs, scheduler) as runner, progress_bar(
                 f"avs compare {scenarios[0].name}", len(sets), enabled=not quiet, unit="runs") as progress:
-            rows = compare_closed_loop(scenario, sets, out_dir, base=set_ or [], progress=progress, executor=runner)
+            rows = compare_closed_loop(scenario, sets, out_dir, base=set_ or [], progress=progress, executor=runner,
+                                       force=force)
     if not quiet:
         from rich.table import Table
 

@@ -69,7 +69,7 @@ from avs_cli.experiment.verdicts import (  # noqa: F401  (re-exported)
     reversals,
     verdict,
 )
-from avs_cli.logio.safe_io import write_atomic
+from avs_cli.logio.safe_io import check_apart, create_run_folder, write_atomic
 from avs_cli.logio.sinks import log_path as format_log_path
 
 OPEN_LOOP_VERDICT = "open loop"
@@ -190,13 +190,22 @@ def compare_closed_loop(
     jobs: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     executor: Executor | None = None,
+    force: bool = False,
 ) -> list[CompareRow]:
     """Run every gain set closed loop on ``executor`` (default: a LocalExecutor of ``jobs``
-    processes, at most one per gain set); write the outputs. The overlay and the oscillation
-    count are read back from each run's log, so only summaries cross process boundaries."""
+    processes, at most one per gain set); write the outputs into a fresh ``out_dir`` (an
+    existing non-empty one only with ``force``, replaced when the comparison ends). The overlay
+    and the oscillation count are read back from each run's log, so only summaries cross
+    process boundaries."""
     specs = run_specs(scenario_path, gain_sets, base)
     scenarios = [scenario_from_mapping(spec.scenario, spec.source) for spec in specs]
-    out_dir.mkdir(parents=True, exist_ok=True)
+    with create_run_folder(out_dir, force=force) as folder:
+        return _compare_closed_loop(specs, scenarios, gain_sets, folder.work, jobs, progress, executor)
+
+
+def _compare_closed_loop(specs: Sequence[RunSpec], scenarios: Sequence[Scenario], gain_sets: Sequence[GainSet],
+                         out_dir: Path, jobs: int | None, progress: Callable[[int, int], None] | None,
+                         executor: Executor | None) -> list[CompareRow]:
     outcomes: dict[str, RunOutcome] = {}
     with contextlib.ExitStack() as stack:
         if executor is None:
@@ -233,13 +242,21 @@ def compare_offline(
     gain_sets: Sequence[GainSet],
     out_dir: Path,
     progress: Callable[[int, int], None] | None = None,
+    force: bool = False,
 ) -> list[CompareRow]:
-    """Compare gain sets over one recorded log, open loop (decode and track once)."""
+    """Compare gain sets over one recorded log, open loop (decode and track once), into a
+    fresh ``out_dir`` (an existing non-empty one only with ``force``)."""
     if not gain_sets:
         raise ScenarioError("no gain sets: give --gains FILE ... or --grid KEY=V1,V2")
+    check_apart(out_dir, [log])
+    with create_run_folder(out_dir, force=force) as folder:
+        return _compare_offline(log, gain_sets, folder.work, progress)
+
+
+def _compare_offline(log: Path, gain_sets: Sequence[GainSet], out_dir: Path,
+                     progress: Callable[[int, int], None] | None) -> list[CompareRow]:
     recorded, t_s, joints, runs = reprocess_many(log, [g.overrides for g in gain_sets], progress)
     rec_cmd = np.asarray([s.command_applied for s in recorded])
-    out_dir.mkdir(parents=True, exist_ok=True)
     rows = []
     for g, run in zip(gain_sets, runs):
         cmd, raw = run.command_applied, run.command  # (T, n), without building the step records

@@ -74,3 +74,13 @@ def test_compare_offline_needs_no_scenario_and_says_open_loop(tiny_logs, tmp_pat
 
 def test_compare_without_a_scenario_or_a_log_is_one_line_and_exit_2():
     assert "give a SCENARIO" in one_line_error(runner.invoke(app, ["compare", "--grid", "controller.K_a[0]=0.1,0.2"]))
+
+
+def test_compare_refuses_a_non_empty_out_folder_and_leaves_it_as_it_was(tmp_path):
+    out = tmp_path / "cmp"
+    out.mkdir()
+    (out / "mine.txt").write_text("a user's file")
+    result = runner.invoke(app, ["compare", PAPER, "--grid", "controller.K_x=0.001,0.002", "--out", str(out),
+                                 "--quiet", *[a for o in TINY for a in ("--set", o)]])
+    assert "exists and is not empty" in one_line_error(result) and "--force" in result.output
+    assert [p.name for p in out.iterdir()] == ["mine.txt"]
