@@ -128,11 +128,12 @@ def test_a_changed_tracker_changes_the_image_dependent_results(tiny_logs, tmp_pa
 
 def test_many_gain_sets_over_one_log_equal_single_reruns_bit_for_bit(tiny_logs, tmp_path):
     log = tiny_logs("eq14")
-    sets = [[], [FAST_K_A], ["tracker.subpixel=false"]]
+    # the first, second and fourth share their structure: they run stacked (offline_batch)
+    sets = [[], [FAST_K_A], ["tracker.subpixel=false"], ["controller.K_a=[0.1, 0.1, 0.5, 1.0]"]]
     recorded, t_s, joints, runs = reprocess_many(log, sets)
     assert len(recorded) == len(t_s) == 61 and len(joints) == 6
-    for overrides, run in zip(sets, runs):
-        single = reprocess(log, overrides, out_dir=tmp_path / "one", write_log=False, figure=False)
+    for i, (overrides, run) in enumerate(zip(sets, runs)):
+        single = reprocess(log, overrides, out_dir=tmp_path / f"one{i}", write_log=False, figure=False)
         assert run.error is None and len(run.steps) == len(single.steps)
         for a, b in zip(run.steps, single.steps):
             for name in STEP_FIELDS:
