@@ -38,7 +38,8 @@ Two implementations:
   do it yet, because it cannot check from the client that a path means the same on a worker.
   A run past ``timeout_s`` has its future cancelled and is reported ``timeout``: Dask cannot
   stop a task that is running, so the worker's task may go on until it ends (its result is
-  then discarded), holding that worker's thread meanwhile. A worker process that dies is
+  then discarded), holding that worker's thread meanwhile (a run queued behind it on that
+  worker waits, and its clock runs from submission). A worker process that dies is
   restarted by its nanny and the scheduler retries the task on another worker; a run that
   kills workers repeatedly ends as ``KilledWorker`` (status ``crashed``). On Ctrl-C the
   client cancels every future (a LocalCluster is shut down, its processes killed) and
