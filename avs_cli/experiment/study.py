@@ -162,7 +162,7 @@ def phase_table(groups: Sequence[tuple[str, list[dict], list[dict | None]]]) -> 
         return ""
     names = [p["name"] for p in first.get("phases", []) if p["name"] != "rest"]
     lines = ["| parameter set | phase | uncompensated points [px] | point residual ratio | own-feature "
-             "residual ratio | peak |shear| (uncomp.) | peak |aspect| (uncomp.) | return time rel. [s] |",
+             "residual ratio | peak abs shear (uncomp.) | peak abs aspect (uncomp.) | return time rel. [s] |",
              "|---|---|---|---|---|---|---|---|"]
     for label, _, sums in groups:
         for i, name in enumerate(names, start=1):
@@ -218,6 +218,36 @@ def residual_figure(groups: Sequence[tuple[str, list[dict], list[dict | None]]],
     return True
 
 
+def expectation_lines(the_plan: Any, index: dict, batch_dir: Path) -> str:
+    """The sweep file's expectations judged on these runs (the sweep as it is now, so an edited
+    expectation is judged without re-running): how many hold, and each that fails."""
+    from avs_cli.experiment import expect
+
+    rows = {r["run_id"]: r for r in index["rows"]}
+    held = total = 0
+    failing: list[str] = []
+    for target in the_plan.targets:
+        for run in target.runs:
+            row = rows.get(run.run_id)
+            summary = None
+            if row is not None and row.get("run_dir"):
+                p = batch_dir / row["run_dir"] / "summary.json"
+                if p.is_file():
+                    summary = json.loads(p.read_text())
+                    summary["verdict"] = row.get("verdict")
+            for rec in expect.evaluate(run.expectations, summary, target.keys[run.group]):
+                total += 1
+                held += bool(rec["pass"])
+                if not rec["pass"]:
+                    failing.append(f"`{rec['expect']}` ({run.label or run.base}, seed {run.seed}: {rec['value']})")
+    if not total:
+        return ""
+    text = f"Expectations of the sweep file, judged on these runs: **{held} of {total} hold**."
+    if failing:
+        text += " Failing: " + "; ".join(failing[:20]) + (" …" if len(failing) > 20 else "") + "."
+    return text
+
+
 def page(sections: Sequence[tuple[str, str, str, list, str]], reduced: bool, command: str) -> str:
     lines = ["# The study of issue 12: the paper's claim tested the way a reviewer would", ""]
     if reduced:
@@ -230,7 +260,8 @@ def page(sections: Sequence[tuple[str, str, str, list, str]], reduced: bool, com
               "(the worst seed in brackets); one number when there is one run. Definitions: "
               "`avs_cli/experiment/study_metrics.py`; the point residual ratio is the peak point error over "
               "the peak displacement the view would have had with the arm still (0 perfect, 1 = the arm did "
-              "nothing); min Re eig(J Ĵ⁺) ≤ 0 is a loop direction that does not converge.", ""]
+              "nothing); min Re eig(J Ĵ⁺) ≤ 0 is a loop direction that does not converge (the minimum over every "
+              "tick, so one bad tick shows). Images from each scenario's `camera.renderer`.", ""]
     for title, blurb, table, figure, extra in sections:
         lines += [f"## {title}", "", blurb, "", table, ""]
         if extra:
@@ -276,11 +307,14 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
         out_dir.mkdir(parents=True, exist_ok=True)
         figure = f"{stem}.png" if residual_figure(groups, title, out_dir / f"{stem}.png") else ""
         extra = phase_table(groups) if stem in ("central", "baselines") else ""
+        judged = expectation_lines(the_plan, index, runs)
+        extra = "\n\n".join(x for x in (judged, extra) if x)
         built.append((title, blurb, section_table(groups), figure, extra))
     try:
         rel = sorted(p.relative_to(Path(root).resolve()) for p in inputs)
     except ValueError:
         raise ScenarioError("run avs study from the repository root (the page names its inputs relative to it)") from None
     path = out_dir / "README.md"
-    path.write_text(page(built, reduced, command + (" --reduced" if reduced else "")) + footer(stamp(rel, Path(root), command)))
+    made_by = command + (" --reduced" if reduced else "")
+    path.write_text(page(built, reduced, made_by) + footer(stamp(rel, Path(root), made_by)))
     return path

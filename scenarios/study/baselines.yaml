@@ -6,11 +6,13 @@
 sweep: study-baselines
 description: eq5 vs eq14 from one initial guess, and the oracle, with common or no guards.
 base: ../hosoda1998.yaml
-set: {controller.J_a0: from_J_x0}
+set: {controller.J_a0: from_J_x0, expect: []}   # no paper checks of hosoda1998.yaml: not this study's
+
 variants:
   - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03}}
   - {label: eq14 paper gains, set: {controller.law: eq14}}
-  - {label: oracle K_x=0.1 (ground truth), set: {controller.law: oracle_ibvs, controller.K_x: 0.1}}
+  - {label: oracle K_x=0.1 (ground truth), set: {controller.law: oracle_ibvs, controller.K_x: 0.1,
+                                                 expect: ["study.gain_eig_min > 0.99"]}}
 zip:
   controller.rate_limit: [0.25, 0.0]
   controller.null_damping: [5.0, 0.0]

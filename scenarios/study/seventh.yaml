@@ -4,6 +4,7 @@
 sweep: study-seventh
 description: S3 locked (the paper) against all seven joints, with and without joint-limit avoidance.
 base: ../hosoda1998.yaml
+set: {expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
 variants:
   - {label: S3 locked (paper), set: {}}
   - {label: seven joints, set: {arm.locked_joint: none}}

@@ -4,6 +4,7 @@
 sweep: study-statistics
 description: eq5 vs eq14 over 10 seeds, noise 0/2/5 and latency 0/1 frames.
 base: ../hosoda1998.yaml
+set: {expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
 variants:
   - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03}}
   - {label: eq14 paper, set: {controller.law: eq14}}
