@@ -158,6 +158,8 @@ NOETIC_MD5 = {
     "sensor_msgs/msg/JointState": "3066dcd76a6cfaef579bd0f34173e9fd",
     "tf2_msgs/msg/TFMessage": "94810edda583a504dfda3829e70d7eec",
     "std_msgs/msg/String": "992ce8a1687cec8c8bd883ec73ca41d1",
+    "sensor_msgs/msg/CameraInfo": "c9a58c1b0b154e0e6da7578cb991d214",
+    "visualization_msgs/msg/ImageMarker": "1de93c67ec8858b831025a08fbf1b35c",
 }
 
 
@@ -289,10 +291,10 @@ def test_the_original_ros1_rosbag_package_reads_the_bag(logs, ticks):
     out = json.loads(done.stdout)
     assert out["compression"] == "lz4"
     assert out["topics"] == {
-        topic: [msgtype.replace("/msg/", "/"), 1 if topic == "/avs/scenario" else TICKS]
+        topic: [msgtype.replace("/msg/", "/"), 1 if topic in ONCE_TOPICS else TICKS]
         for topic, msgtype in TOPICS.items()
     }
-    assert {k.replace("/", "/msg/", 1): v for k, v in out["md5"].items() if not k.startswith("avs")} == NOETIC_MD5
+    assert {k.replace("/", "/msg/", 1): v for k, v in out["md5"].items() if not k.startswith(("avs", "foxglove"))} == NOETIC_MD5
     assert out["scenario"] == SCENARIO_YAML
     assert out["stamps"] == [t.stamp_ns for t in ticks]
     assert out["seq"] == list(range(TICKS))
