@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -22,14 +22,15 @@ def study_command(
         "results/study"),
     reduced: Annotated[bool, typer.Option(
         "--reduced", help="Fewer seeds, 160x160 images, every time halved; the page says so.")] = False,
-    only: Annotated[Optional[list[str]], typer.Option(
+    only: Annotated[list[str] | None, typer.Option(
         "--only", help="Run only these sections (central, baselines, nullspace, adaptation, statistics, "
                        "seventh); repeatable.")] = None,
-    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Runs at a time [default: the cores].")] = None,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1,
+                                             help="Runs at a time [default: the cores].")] = None,
     executor: Annotated[str, typer.Option("--executor", "-e", metavar="local|dask",
                                           help="Where the runs go (as for avs batch).")] = "local",
-    scheduler: Annotated[Optional[str], typer.Option("--scheduler", metavar="ADDRESS",
-                                                     help="An existing Dask cluster (implies --executor dask).")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", metavar="ADDRESS", help="An existing Dask cluster (implies --executor dask).")] = None,
     reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from OUT/runs/ without re-running.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No per-run lines.")] = False,
 ) -> None:

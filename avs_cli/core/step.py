@@ -25,6 +25,8 @@ from typing import Literal
 
 import numpy as np
 
+from avs_cli.core import monitor as mon
+from avs_cli.core import recovery as rec
 from avs_cli.core import tracker as trk
 from avs_cli.core.controller import (
     ControllerConfig,
@@ -36,10 +38,7 @@ from avs_cli.core.controller import (
     limit_command,
     null_share,
 )
-from avs_cli.core.linalg import pinv_damped, pinv_truncated
 from avs_cli.core.estimator import EstimatorConfig, EstimatorState, initial_estimator, update
-from avs_cli.core import monitor as mon
-from avs_cli.core import recovery as rec
 from avs_cli.core.features import (
     AFFINE_DESIRED,
     AffineModel,
@@ -50,6 +49,7 @@ from avs_cli.core.features import (
     feature_origin,
     fit_affine,
 )
+from avs_cli.core.linalg import pinv_damped, pinv_truncated
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import ServoError
 

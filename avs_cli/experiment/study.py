@@ -168,7 +168,7 @@ def phase_table(groups: Sequence[tuple[str, list[dict], list[dict | None]]]) -> 
         for i, name in enumerate(names, start=1):
             ph = [s["phases"][i] if s and len(s.get("phases", [])) > i else None for s in sums]
 
-            def col(path: str, worst: str = "max") -> str:
+            def col(path: str, worst: str = "max", ph: list = ph) -> str:
                 vals = []
                 for p in ph:
                     node: Any = p
@@ -252,7 +252,8 @@ def page(sections: Sequence[tuple[str, str, str, list, str]], reduced: bool, com
     lines = ["# The study of issue 12: the paper's claim tested the way a reviewer would", ""]
     if reduced:
         lines += ["> **REDUCED RUN.** These numbers come from `avs study --reduced`: "
-                  f"{REDUCED_DEFAULT_SEEDS} seed per parameter set ({REDUCED_SEEDS.get('statistics')} for the statistics), "
+                  f"{REDUCED_DEFAULT_SEEDS} seed per parameter set "
+                  f"({REDUCED_SEEDS.get('statistics')} for the statistics), "
                   f"160x160 images and every time multiplied by {REDUCED_TIME_SCALE} (the target moves "
                   f"{1 / REDUCED_TIME_SCALE:g} times as fast). A first look, not the study; the full study is "
                   "`avs study` (every seed, 512x512, the paths as written).", ""]
@@ -313,7 +314,8 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
     try:
         rel = sorted(p.relative_to(Path(root).resolve()) for p in inputs)
     except ValueError:
-        raise ScenarioError("run avs study from the repository root (the page names its inputs relative to it)") from None
+        raise ScenarioError("run avs study from the repository root "
+                            "(the page names its inputs relative to it)") from None
     path = out_dir / "README.md"
     made_by = command + (" --reduced" if reduced else "")
     path.write_text(page(built, reduced, made_by) + footer(stamp(rel, Path(root), made_by)))

@@ -173,7 +173,7 @@ def study_summary(rows: dict[str, np.ndarray], trace: Trace, scenario: Scenario,
         entry["peak"]["aspect"] = float(np.max(np.abs(rows["aspect"][sel])))
         un = np.abs(uncomp_xa[sel]).max(axis=0)
         un_pts = float(uncomp_disp[sel].max())
-        entry["uncompensated"] = {**{f: float(v) for f, v in zip(FEATURES, un[:4])},
+        entry["uncompensated"] = {**{f: float(v) for f, v in zip(FEATURES, un[:4], strict=True)},
                                   "shear": float(un[4]), "aspect": float(un[5]), "points_px": un_pts}
         moving = rows["u_norm"][sel] > 0.0
         shares = rows["null_share"][sel][moving]
@@ -187,7 +187,8 @@ def study_summary(rows: dict[str, np.ndarray], trace: Trace, scenario: Scenario,
         entry["J_a_rel_error"] = _rel(rows["J_a_hat"][end], rows["J_a"][end])
         entry["J_x_rel_error"] = _rel(rows["J_x_hat"][end], rows["J_x"][end])
         true_row = float(np.linalg.norm(rows["J_a"][end][2]))
-        entry["lambda_row_ratio"] = float(np.linalg.norm(rows["J_a_hat"][end][2])) / true_row if true_row > 0.0 else None
+        hat_row = float(np.linalg.norm(rows["J_a_hat"][end][2]))
+        entry["lambda_row_ratio"] = hat_row / true_row if true_row > 0.0 else None
         pe = trace.point_error_px[sel]
         entry["point_residual_ratio"] = float(pe.max() / un_pts) if un_pts > 0.0 else None
         if ph.motion is not None:

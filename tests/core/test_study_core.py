@@ -4,6 +4,7 @@ null-space share, the joint-limit gradient and the probing signal."""
 
 import numpy as np
 import pytest
+from test_closed_loop_linear import K_A, K_X, PAPER_J_A0, PAPER_J_X0, X_D, true_point_jacobian
 
 from avs_cli.core.controller import (
     EXCITATION_FREQS,
@@ -22,7 +23,6 @@ from avs_cli.core.features import (
     fit_affine,
     similarity_matrix,
 )
-from test_closed_loop_linear import K_A, K_X, PAPER_J_A0, PAPER_J_X0, X_D, true_point_jacobian
 
 
 def rot(phi):
@@ -53,7 +53,8 @@ def test_shear_and_aspect_known_answers():
     for phi in (0.0, 0.3, 1.0):
         shear, aspect = affine_distortion(2.0 * rot(phi) @ D)
         lam = np.sqrt(np.linalg.det(2.0 * rot(phi) @ D))
-        p_q = np.hypot((2.0 * rot(phi) @ D).trace() / 2, (2.0 * rot(phi) @ D)[0, 1] / 2 - (2.0 * rot(phi) @ D)[1, 0] / 2)
+        A = 2.0 * rot(phi) @ D
+        p_q = np.hypot(A.trace() / 2, (A[0, 1] - A[1, 0]) / 2)
         assert np.hypot(shear, aspect) * lam / p_q == pytest.approx(0.4 / 2.0, rel=1e-12)
     # a reflection (det A <= 0) is a degenerate fit
     assert affine_distortion(np.diag([1.0, -1.0])) == (0.0, 0.0)
@@ -72,7 +73,8 @@ def test_equal_initialisation_map_matches_finite_differences_of_eqs_9_to_12(angl
         up, down = xd.reshape(-1).copy(), xd.reshape(-1).copy()
         up[j] += h
         down[j] -= h
-        J[:, j] = (fit_affine(up.reshape(-1, 2), model, cfg).x_a - fit_affine(down.reshape(-1, 2), model, cfg).x_a) / (2 * h)
+        a_up = fit_affine(up.reshape(-1, 2), model, cfg).x_a
+        J[:, j] = (a_up - fit_affine(down.reshape(-1, 2), model, cfg).x_a) / (2 * h)
     J[2] *= lambda_scale
     np.testing.assert_allclose(M, J, rtol=1e-6, atol=1e-9 * np.abs(M).max())
     # Ĵ_a(0) = M Ĵ_x(0) predicts the affine change of a small joint step on the linear plant

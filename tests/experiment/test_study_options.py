@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from testkit import PAPER, TINY, one_line_error
 from typer.testing import CliRunner
 
 from avs_cli.cli import app
@@ -17,7 +18,6 @@ from avs_cli.experiment.reprocess import reprocess_many
 from avs_cli.experiment.run import run_scenario
 from avs_cli.experiment.scenario import load_scenario
 from avs_cli.logio.reader import read_ticks
-from testkit import PAPER, SHORT, TINY, one_line_error
 
 ORACLE = ["controller.law=oracle_ibvs", "controller.K_x=0.2"]
 SEVEN = ["arm.locked_joint=none", "controller.k_r=joint_limit_avoidance", "controller.k_r_gain=0.05"]
@@ -83,7 +83,7 @@ def test_equal_initialisation_batched_and_single_reruns_agree(runs):
     sets = [["controller.J_a0=from_J_x0"], ["controller.J_a0=from_J_x0", "controller.K_a=[0.05, 0.05, 0.8, 1.5]"]]
     _, _, _, stacked = reprocess_many(log, sets, stacked=True)
     _, _, _, single = reprocess_many(log, sets, stacked=False)
-    for a, b in zip(stacked, single):
+    for a, b in zip(stacked, single, strict=True):
         assert a.error is None and b.error is None
         np.testing.assert_allclose(a.command, b.command, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose([s.null_share for s in a.steps], [s.null_share for s in b.steps], atol=1e-9)
@@ -92,7 +92,8 @@ def test_equal_initialisation_batched_and_single_reruns_agree(runs):
 def test_lambda_percent_and_excitation_are_routed_to_the_single_rerun():
     plain = build.servo_params(load_scenario(PAPER, TINY))
     percent = build.servo_params(load_scenario(PAPER, TINY + ["units.lambda=percent"]))
-    excited = build.servo_params(load_scenario(PAPER, TINY + ["controller.excitation={amplitude_deg: 0.05, until_s: 0.5}"]))
+    excitation = "controller.excitation={amplitude_deg: 0.05, until_s: 0.5}"
+    excited = build.servo_params(load_scenario(PAPER, TINY + [excitation]))
     assert offline_batch.stackable(plain)
     assert not offline_batch.stackable(percent)
     assert not offline_batch.stackable(excited)

@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import pytest
+from testkit import PAPER, TINY, one_line_error
 from typer.testing import CliRunner
 
 from avs_cli.cli import app
@@ -12,7 +13,6 @@ from avs_cli.experiment.executor import make_executor
 from avs_cli.experiment.fingerprint import read_stamp
 from avs_cli.experiment.study import REDUCED_TIME_SCALE, _cell, make_study_page, reduce_plan
 from avs_cli.experiment.sweep import plan
-from testkit import PAPER, TINY, one_line_error
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -29,7 +29,7 @@ def test_the_reduced_plan_keeps_one_seed_at_low_resolution_on_a_faster_path():
     full = plan([ROOT / "scenarios/study/seventh.yaml"])
     small = reduce_plan(full, lambda t: "seventh")
     assert len(full.runs) == 30 and len(small.runs) == 3
-    for a, b in zip([r for r in full.runs if r.seed == 0], small.runs):
+    for a, b in zip([r for r in full.runs if r.seed == 0], small.runs, strict=True):
         assert b.scenario["duration_s"] == pytest.approx(a.scenario["duration_s"] * REDUCED_TIME_SCALE)
         assert b.scenario["camera"]["width_px"] == 160
         m_a, m_b = a.scenario["target"]["motions"][0], b.scenario["target"]["motions"][0]
