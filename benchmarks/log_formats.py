@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from avs_cli.core.records import ServoStep
-from avs_cli.logio.reader import read_ticks
 from avs_cli.logio.convert import camera_static_transforms
+from avs_cli.logio.reader import read_ticks
 from avs_cli.logio.records import CameraModel, FrameTransform, JointState, Scene, Tick, TruthStep
 from avs_cli.logio.sinks import open_sink
 

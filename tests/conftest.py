@@ -3,10 +3,10 @@
 from pathlib import Path
 
 import pytest
-
 from testkit import PAPER, SHORT, TINY
 
 from avs_cli.experiment.scenario import load_scenario
+
 
 @pytest.fixture(scope="session")
 def short_overrides():

@@ -85,7 +85,17 @@ def _root(
     pass
 
 
-from avs_cli.cli import batch_cmd, bench_cmd, claims_cmd, compare_cmd, log_cmds, new_cmd, reprocess_cmd, run_cmd, study_cmd  # noqa: E402,F401  (registers the commands)
+from avs_cli.cli import (  # noqa: E402,F401  (registers the commands)
+    batch_cmd,
+    bench_cmd,
+    claims_cmd,
+    compare_cmd,
+    log_cmds,
+    new_cmd,
+    reprocess_cmd,
+    run_cmd,
+    study_cmd,
+)
 
 
 def main() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import datetime as dt
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -32,22 +32,22 @@ def batch_command(
     targets: Annotated[list[Path], typer.Argument(
         help="Scenario files, sweep files, or folders (every *.yaml under them that is a scenario or a sweep).",
         show_default=False)],
-    out_dir: Annotated[Optional[Path], typer.Option(
+    out_dir: Annotated[Path | None, typer.Option(
         "--out", "-o", help="Batch folder [default: results/batch-<time>]. Must be new or empty, unless --resume.")] = None,
-    jobs: Annotated[Optional[int], typer.Option(
+    jobs: Annotated[int | None, typer.Option(
         "--jobs", "-j", min=1, help="Runs at a time: local worker processes, or the LocalCluster's workers "
                                     "[default: the cores; 2 for dask].")] = None,
     executor: Annotated[str, typer.Option(
         "--executor", "-e", metavar="local|dask",
         help="local: worker processes on this machine; dask: a Dask LocalCluster, or the cluster at "
              "--scheduler (pip install -e '.[dask]').")] = "local",
-    scheduler: Annotated[Optional[str], typer.Option(
+    scheduler: Annotated[str | None, typer.Option(
         "--scheduler", metavar="ADDRESS", help="Join an existing Dask cluster, e.g. tcp://head:8786 (implies --executor dask).")] = None,
     resume: Annotated[bool, typer.Option(
         "--resume", help="Continue the batch in --out: skip runs that completed with the same scenario, run the rest.")] = False,
-    timeout: Annotated[Optional[float], typer.Option(
+    timeout: Annotated[float | None, typer.Option(
         "--timeout", min=0.1, help="Seconds one run may take; a run past it is stopped and recorded as timeout.")] = None,
-    junit: Annotated[Optional[Path], typer.Option(
+    junit: Annotated[Path | None, typer.Option(
         "--junit", help="Write JUnit XML: one test case per run and per expectation (for CI).")] = None,
     no_figures: Annotated[bool, typer.Option(
         "--no-figures", help="No per-run figures and no sweep figures.")] = False,

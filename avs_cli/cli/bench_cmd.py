@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -17,8 +17,8 @@ from avs_cli.cli.common import expected_errors, out
 def bench(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML.")] = Path("scenarios/hosoda1998.yaml"),
     duration: Annotated[float, typer.Option(help="Seconds of simulated time to run.")] = 20.0,
-    set_: Annotated[Optional[list[str]], typer.Option("--set", "-s", help="Scenario override KEY.PATH=VALUE.")] = None,
-    json_out: Annotated[Optional[Path], typer.Option("--json", help="Also write the figures as JSON.")] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", "-s", help="Scenario override KEY.PATH=VALUE.")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the figures as JSON.")] = None,
 ) -> None:
     """Benchmark the live loop: median ms per tick by stage and the speed as a multiple of real time."""
     from rich.table import Table

@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import time
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -95,8 +95,8 @@ def recover(
 @expected_errors
 def replay(
     log: LogArgument,
-    plots: Annotated[Optional[Path], typer.Option("--plots", help="Write affine.png and points.png into DIR.")] = None,
-    rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Write a rerun recording (.rrd).")] = None,
+    plots: Annotated[Path | None, typer.Option("--plots", help="Write affine.png and points.png into DIR.")] = None,
+    rrd: Annotated[Path | None, typer.Option("--rrd", help="Write a rerun recording (.rrd).")] = None,
     spawn: Annotated[bool, typer.Option("--spawn", help="Open the rerun viewer.")] = False,
     serve: Annotated[
         bool, typer.Option("--serve", help="Serve the recording to a browser viewer on localhost until Ctrl-C.")
@@ -107,19 +107,19 @@ def replay(
     ] = "127.0.0.1",
     force: Annotated[bool, typer.Option("--force", help="Replace an existing non-empty --plots folder.")] = False,
     grpc_port: Annotated[int, typer.Option("--grpc-port", help="With --serve: the recording's gRPC port.")] = 9876,
-    start: Annotated[Optional[float], typer.Option("--start", help="Start [s from the first tick].")] = None,
-    end: Annotated[Optional[float], typer.Option("--end", help="End [s from the first tick].")] = None,
+    start: Annotated[float | None, typer.Option("--start", help="Start [s from the first tick].")] = None,
+    end: Annotated[float | None, typer.Option("--end", help="End [s from the first tick].")] = None,
     topics: Annotated[
-        Optional[list[str]], typer.Option("--topics", help="Topics to replay (repeatable) [default: all].")
+        list[str] | None, typer.Option("--topics", help="Topics to replay (repeatable) [default: all].")
     ] = None,
 ) -> None:
     """Replay a log as figures (--plots) or a rerun recording (--rrd, --spawn, --serve), on its
     simulated time."""
     from avs_cli.experiment.replay import (  # lazy (see avs_cli.cli)
-        Selection,
-        replay_plots,
         RerunServer,
+        Selection,
         is_loopback,
+        replay_plots,
         replay_rerun,
     )
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -16,7 +16,7 @@ from avs_cli.cli.common import expected_errors
 def new(
     name: Annotated[str, typer.Argument(help="Scenario name (letters, digits, _.-); also the file name.")],
     out_path: Annotated[
-        Optional[Path], typer.Option("--out", "-o", help="Where to write it [default: NAME.yaml here].")
+        Path | None, typer.Option("--out", "-o", help="Where to write it [default: NAME.yaml here].")
     ] = None,
 ) -> None:
     """Write a commented scenario to start from: the paper's gains on small images, one

@@ -48,12 +48,11 @@ def reprocess_command(
     Writes a log in LOG's format (reprocess.mcap, reprocess_rosbag2/ or reprocess.bag: the
     recorded ticks unchanged plus the re-run's steps on /reprocess/step), scenario.yaml,
     diff.json and diff.png."""
+    from avs_cli.experiment.inputs import log_path
     from avs_cli.experiment.reprocess import (  # lazy (see avs_cli.cli)
         recorded_scenario,
         reprocess,
     )
-
-    from avs_cli.experiment.inputs import log_path
 
     log_path(log)  # before anything opens it (a FIFO or a device would block the read)
     overrides = set_ or []

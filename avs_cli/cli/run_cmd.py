@@ -5,7 +5,7 @@ from __future__ import annotations
 import datetime as dt
 import signal
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -26,12 +26,12 @@ from avs_cli.cli.common import (
 def run(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML, e.g. scenarios/hosoda1998.yaml.")],
     set_: Annotated[
-        Optional[list[str]],
+        list[str] | None,
         typer.Option("--set", "-s", metavar="KEY.PATH=VALUE",
                      help="Override a scenario field (YAML value), e.g. --set controller.K_a='[0.05,0.05,0.8,1.5]'. Repeatable."),
     ] = None,
     out_dir: Annotated[
-        Optional[Path], typer.Option("--out", "-o", help="Output folder [default: results/<scenario name>/<run id>].")
+        Path | None, typer.Option("--out", "-o", help="Output folder [default: results/<scenario name>/<run id>].")
     ] = None,
     no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip affine.png and points.png.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
@@ -39,17 +39,17 @@ def run(
         bool, typer.Option("--force", help="Replace an existing non-empty --out folder (atomically, when the run ends).")
     ] = False,
     log_format: Annotated[
-        Optional[str],
+        str | None,
         typer.Option("--log-format", metavar="mcap|rosbag2|rosbag1",
                      help="Log format (scenario field log.format) [default: the scenario's, mcap]."),
     ] = None,
     storage: Annotated[
-        Optional[str],
+        str | None,
         typer.Option("--storage", metavar="mcap|sqlite3",
                      help="ROS 2 bag storage (scenario field log.storage) [default: mcap]."),
     ] = None,
     duration: Annotated[
-        Optional[float],
+        float | None,
         typer.Option("--duration", metavar="S", min=0.0,
                      help="Run only S seconds of simulated time; target motions that end later are "
                           "dropped (one line says which)."),

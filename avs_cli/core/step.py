@@ -269,6 +269,7 @@ def servo_update(
     skipped, skip_reason = False, ""
     if state.x_prev is not None:
         u_prev = state.u_applied_prev if applied_prev is None else np.asarray(applied_prev, float)
+        assert u_prev is not None  # the state sets it together with x_prev
         if verdict.state.stopped:
             skip_reason = "stopped"
         elif not fit.valid:

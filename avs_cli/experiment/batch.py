@@ -38,7 +38,7 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from avs_cli import __version__
-from avs_cli.errors import OutputError, ScenarioError
+from avs_cli.errors import OutputError
 from avs_cli.experiment import expect
 from avs_cli.experiment.executor import Executor, RunOutcome, RunSpec
 from avs_cli.experiment.sweep import Plan, PlannedRun, Target
@@ -182,7 +182,8 @@ def aggregates(plan: Plan, rows: Sequence[dict]) -> list[dict]:
                 "params": {k: v for k, v in first.params},
                 "runs": len(members),
                 "seeds": sorted(r["seed"] for r in members),
-                "verdicts": {v: sum(r["verdict"] == v for r in members) for v in sorted({r["verdict"] for r in members})},
+                "verdicts": {v: sum(r["verdict"] == v for r in members)
+                             for v in sorted({r["verdict"] for r in members})},
                 "metrics": stats,
                 "expectations": records,
                 "expectations_pass": expect.all_pass(records),
@@ -241,7 +242,8 @@ def index_markdown(index: dict) -> str:
         m = r["metrics"]
         lines.append(f"| {r['run_id']} | {r['status']}{' (' + r['error'] + ')' if r.get('error') else ''} | "
                      f"{r['verdict']} | {_exp_cell(r['expectations'])} | {_cell(m.get('all.peak_point_error_px'))} | "
-                     f"{_cell(m.get('all.commands_clipped'))} | {_cell(m.get('all.tracker_losses'))} | {r['wall_s']:.1f} |")
+                     f"{_cell(m.get('all.commands_clipped'))} | {_cell(m.get('all.tracker_losses'))} | "
+                     f"{r['wall_s']:.1f} |")
     failed = [(r["run_id"], e) for r in index["rows"] for e in r["expectations"] if not e["pass"]]
     failed += [(a["group"], e) for a in index["aggregates"] for e in a["expectations"] if not e["pass"]]
     if failed:
@@ -251,14 +253,16 @@ def index_markdown(index: dict) -> str:
     multi = [a for a in index["aggregates"] if a["runs"] > 1]
     if multi:
         lines += ["", "## Over seeds (mean ± std [min, max])", "",
-                  "| parameter set | runs | verdicts | peak pt px | clipped | expectations |", "|---|---|---|---|---|---|"]
+                  "| parameter set | runs | verdicts | peak pt px | clipped | expectations |",
+                  "|---|---|---|---|---|---|"]
+        def ms(a: dict, metric: str) -> str:
+            s = a["metrics"].get(metric)
+            return "-" if not s else f"{s['mean']:.3g} ± {s['std']:.2g} [{s['min']:.3g}, {s['max']:.3g}]"
+
         for a in multi:
-            def ms(metric: str) -> str:
-                s = a["metrics"].get(metric)
-                return "-" if not s else f"{s['mean']:.3g} ± {s['std']:.2g} [{s['min']:.3g}, {s['max']:.3g}]"
             verdicts = ", ".join(f"{k} {v}" for k, v in a["verdicts"].items())
-            lines.append(f"| {a['group']} | {a['runs']} | {verdicts} | {ms('all.peak_point_error_px')} | "
-                         f"{ms('all.commands_clipped')} | {_exp_cell(a['expectations'])} |")
+            lines.append(f"| {a['group']} | {a['runs']} | {verdicts} | {ms(a, 'all.peak_point_error_px')} | "
+                         f"{ms(a, 'all.commands_clipped')} | {_exp_cell(a['expectations'])} |")
     if index.get("figures"):
         lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in index["figures"]]
     if index.get("skipped"):
@@ -321,7 +325,8 @@ def junit_xml(index: dict) -> str:
         n, f, err = counts[target]
         suites.append(f"  <testsuite name={quoteattr(target)} tests=\"{n}\" failures=\"{f}\" errors=\"{err}\">\n"
                       + "\n".join(cases) + "\n  </testsuite>")
-    return '<?xml version="1.0" encoding="UTF-8"?>\n<testsuites name="avs batch">\n' + "\n".join(suites) + "\n</testsuites>\n"
+    head = '<?xml version="1.0" encoding="UTF-8"?>\n<testsuites name="avs batch">\n'
+    return head + "\n".join(suites) + "\n</testsuites>\n"
 
 
 # ---- figures --------------------------------------------------------------------------------
@@ -383,8 +388,12 @@ def sweep_figures(plan: Plan, aggs: Sequence[dict], out_dir: Path) -> list[str]:
 
 
 def _plan_record(plan: Plan, command: str) -> dict:
+    from avs_cli.experiment.fingerprint import code_hash
+
     return {
         "avs_version": __version__,
+        # the code the runs are made with: a page built from this batch is stamped with it
+        "code_sha256": code_hash(),
         "command": command,
         "targets": [{"name": t.name, "kind": t.kind, "path": str(t.path), "runs": len(t.runs)} for t in plan.targets],
         "skipped": list(plan.skipped),

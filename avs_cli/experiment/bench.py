@@ -3,8 +3,9 @@
 Stages of the live loop: render (``camera.renderer``: pybullet's tiny renderer + grey
 conversion, or the warp of the target's texture), physics (motor command + substeps + target
 motion), servo (the whole ``servo_step``: tracker → features → estimator → controller), truth
-(the true Jacobians in closed form, log only), logging (MCAP serialisation + zstd). The servo step is timed in its two halves (``track_image``, then
-``servo_update``: the composition ``servo_step`` is made of), so tracker and
+(the true Jacobians in closed form, log only), logging (MCAP serialisation + zstd). The servo
+step is timed in its two halves (``track_image``, then ``servo_update``: the composition
+``servo_step`` is made of), so tracker and
 features+estimator+controller are measured in the live loop itself.
 """
 
@@ -13,7 +14,6 @@ from __future__ import annotations
 import tempfile
 import time
 from pathlib import Path
-
 
 from avs_cli.experiment.run import StageTimer, run_scenario
 from avs_cli.experiment.scenario import Scenario

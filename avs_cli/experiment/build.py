@@ -7,21 +7,21 @@ from dataclasses import replace
 import numpy as np
 
 from avs_cli.core.controller import ControllerConfig
-from avs_cli.core.monitor import MonitorConfig
-from avs_cli.core.recovery import RecoveryConfig
 from avs_cli.core.estimator import EstimatorConfig
 from avs_cli.core.features import FeatureConfig
+from avs_cli.core.monitor import MonitorConfig
+from avs_cli.core.recovery import RecoveryConfig
 from avs_cli.core.step import ServoParams
 from avs_cli.core.tracker import TrackerConfig
 from avs_cli.experiment.scenario import (
     PA10_JOINT_NAMES,
     ControllerModel,
     EstimatorModel,
-    seven_joint_columns,
     FeaturesModel,
     Scenario,
     TrackerModel,
     UnitsModel,
+    seven_joint_columns,
 )
 from avs_cli.sim import faults as sim_faults
 from avs_cli.sim.config import ArmConfig, CameraConfig, Motion, SimConfig, TargetConfig

@@ -40,8 +40,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from avs_cli.experiment.metrics import FEATURES, phases
 from avs_cli.errors import OutputError, ScenarioError
+from avs_cli.experiment.metrics import FEATURES, phases
 from avs_cli.experiment.scenario import scenario_from_mapping
 from avs_cli.experiment.trace import Trace, TraceBuilder
 from avs_cli.logio import reader
@@ -175,7 +175,8 @@ def plain_statement(rows: Sequence[ClaimRow], motion_names: Sequence[str]) -> li
     if top5 and top14:
         g5 = max(top5, key=lambda r: r.gain)
         g14 = max(top14, key=lambda r: r.gain)
-        lines.append(f"stability: eq. (14) is tracked up to g = {g14.gain:g} ({clipped[g14.label]} rate-limited ticks); "
+        lines.append(f"stability: eq. (14) is tracked up to g = {g14.gain:g} "
+                     f"({clipped[g14.label]} rate-limited ticks); "
                      f"eq. (5) up to g = {g5.gain:g} ({clipped[g5.label]} rate-limited ticks)"
                      + "".join(f", at g = {r.gain:g} it is {r.verdict} ({r.clipped} rate-limited ticks)"
                                for r in rows if r.family == "eq5" and r.gain > g5.gain))
@@ -383,7 +384,7 @@ def page_inputs(sweep_path: Path, root: Path) -> list[Path]:
 def make_claims_page(
     sweep_path: Path,
     out_dir: Path,
-    executor: "Executor | None" = None,
+    executor: Executor | None = None,
     reuse: bool = False,
     command: str = "avs claims",
     root: Path = Path("."),
@@ -437,5 +438,5 @@ def make_claims_page(
                 scales[r.label] = sc
     path = out_dir / "README.md"
     text = page(rows, scenario, verdict, reasons, command, figures, scales, sweep_path)
-    write_atomic(path, text + footer(stamp(inputs, root, command)))
+    write_atomic(path, text + footer(stamp(inputs, root, command, batches=[runs])))
     return verdict, path

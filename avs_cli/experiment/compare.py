@@ -361,7 +361,8 @@ def markdown(records: Sequence[dict], scenario: Scenario, open_loop: bool) -> st
                          f"{'; '.join(r['overrides'])} |")
     else:
         names = [p.name for p in phases(scenario)]
-        lines += ["| gain set | verdict | clipped | lost | " + " | ".join(f"{n}: peak pt px / back" for n in names) + " |",
+        lines += ["| gain set | verdict | clipped | lost | "
+                  + " | ".join(f"{n}: peak pt px / back" for n in names) + " |",
                   "|---|---|---|---|" + "---|" * len(names)]
         for r in records:
             cells = []
@@ -370,7 +371,8 @@ def markdown(records: Sequence[dict], scenario: Scenario, open_loop: bool) -> st
                 p = by_name.get(n)
                 cells.append("-" if p is None else f"{p['peak_point_error_px']:.2f} / {'yes' if p['back'] else 'no'}")
             lines.append(f"| {r['label']} | {r['verdict']}{' (' + r['error'] + ')' if r.get('error') else ''} | "
-                         f"{r.get('commands_clipped', '-')} | {r.get('tracker_losses', '-')} | " + " | ".join(cells) + " |")
+                         f"{r.get('commands_clipped', '-')} | {r.get('tracker_losses', '-')} | "
+                         + " | ".join(cells) + " |")
     lines += ["", "Verdict rules:", ""] + [
         "> " + line for line in verdict_rules().splitlines()
     ]

@@ -171,7 +171,7 @@ class PhaseKeys:
     by_key: Mapping[str, int]
 
     @staticmethod
-    def of(phase_names: Sequence[str]) -> "PhaseKeys":
+    def of(phase_names: Sequence[str]) -> PhaseKeys:
         """From the phase names metrics.phases() gives: 'rest', '1: translate right 0.25', ..."""
         keys: dict[str, int] = {}
         words: dict[str, list[int]] = {}
@@ -206,7 +206,8 @@ def _parse_value(text: str, source: str) -> tuple[Any, str | None]:
 def parse(text: str, source: str = "expect") -> Expectation:
     """One ``expect:`` line → Expectation (ScenarioError naming the line on bad syntax)."""
     if not isinstance(text, str):
-        raise ScenarioError(f"{source}: each expectation is a line of text like 'all.tracker_losses == 0', got {text!r}")
+        raise ScenarioError(f"{source}: each expectation is a line of text like 'all.tracker_losses == 0', "
+                            f"got {text!r}")
     m = _EXPR_RE.match(text)
     where = f"{source}: {text!r}"
     if not m:

@@ -160,7 +160,7 @@ def write_page(batch: Path, out_dir: Path, root: Path = Path("."), note: str = "
         table_markdown(cells),
         *[f"![{n}]({n})\n" for n in names],
     ]
-    text = "\n".join(page) + footer(stamp(inputs, root, COMMAND))
+    text = "\n".join(page) + footer(stamp(inputs, root, COMMAND, batches=[batch]))
     path = out_dir / "README.md"
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text(text)

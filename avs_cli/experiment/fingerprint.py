@@ -37,7 +37,8 @@ def _docstring_lines(tree: ast.AST) -> set[int]:
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
             first = node.body[0]
-            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+            value = first.value if isinstance(first, ast.Expr) else None
+            if isinstance(value, ast.Constant) and isinstance(value.value, str):
                 lines.update(range(first.lineno, (first.end_lineno or first.lineno) + 1))
     return lines
 
@@ -73,11 +74,13 @@ def code_hash(package: Path = PACKAGE) -> str:
     return digest.hexdigest()
 
 
-def fingerprint(inputs: Sequence[Path], root: Path) -> str:
-    """sha256 of the version, the code and the input files (named relative to ``root``)."""
+def fingerprint(inputs: Sequence[Path], root: Path, code: str | None = None) -> str:
+    """sha256 of the version, the code (``code``: the :func:`code_hash` the runs were made
+    with, as their batch recorded it; default: today's) and the input files (named relative
+    to ``root``)."""
     digest = hashlib.sha256()
     digest.update(f"avs {__version__}\n".encode())
-    digest.update(code_hash().encode())
+    digest.update((code or code_hash()).encode())
     for path in sorted(set(inputs), key=lambda p: Path(p).as_posix()):
         digest.update(f"\n{Path(path).as_posix()}\n".encode())
         digest.update(hashlib.sha256((root / path).read_bytes()).digest())
@@ -97,9 +100,26 @@ class Stamp:
         return f"<!-- avs-fingerprint {json.dumps(data)} -->"
 
 
-def stamp(inputs: Sequence[Path], root: Path, command: str) -> Stamp:
+def stamp(inputs: Sequence[Path], root: Path, command: str, batches: Sequence[Path] = ()) -> Stamp:
+    """The page's stamp. ``batches``: the batch folders its numbers come from; their recorded
+    code hash is what the page is stamped with, so a page rebuilt from old runs (``--reuse``)
+    carries the old code's fingerprint and shows as stale until the runs are made again."""
     names = tuple(sorted(Path(p).as_posix() for p in inputs))
-    return Stamp(fingerprint([Path(n) for n in names], root), command, names, __version__)
+    return Stamp(fingerprint([Path(n) for n in names], root, batch_code(batches)), command, names, __version__)
+
+
+def batch_code(batches: Sequence[Path]) -> str | None:
+    """The code hash the batches were run with (None: no batch given; "unknown" when one did
+    not record it, "mixed" when they disagree: either way not today's, so the page is stale)."""
+    if not batches:
+        return None
+    codes = set()
+    for folder in batches:
+        try:
+            codes.add(json.loads((Path(folder) / "batch.json").read_text()).get("code_sha256") or "unknown")
+        except (OSError, ValueError):
+            codes.add("unknown")
+    return codes.pop() if len(codes) == 1 else "mixed"
 
 
 def footer(s: Stamp) -> str:

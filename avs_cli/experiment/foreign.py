@@ -52,14 +52,14 @@ from avs_cli.experiment.scenario import (
     EstimatorModel,
     FeaturesModel,
     Matrix,
+    StrictModel,
     TrackerModel,
     UnitsModel,
+    apply_override,
     check_matrix,
+    check_servo_shapes,
     format_validation_error,
     gain_matrix,
-    StrictModel,
-    apply_override,
-    check_servo_shapes,
     load_raw,
 )
 from avs_cli.logio.mcap_sink import McapSink
@@ -117,7 +117,7 @@ class ForeignSetup(StrictModel):
         return len(self.initial_points) if self.initial_points is not None else self.tracker.n_markers
 
     @model_validator(mode="after")
-    def _shapes(self) -> "ForeignSetup":
+    def _shapes(self) -> ForeignSetup:
         if len(set(self.joints)) != len(self.joints):
             raise ValueError(f"joints: names must be unique, got {self.joints}")
         n, P = len(self.joints), self.n_points

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
-from typing import Any
+from typing import Any, Final
 
 import yaml
 

@@ -26,23 +26,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
 
-import numpy as np
-
 from avs_cli.errors import AvsError, LogError
 from avs_cli.experiment import rerun_columns
 from avs_cli.experiment.scenario import Scenario, scenario_from_yaml
 from avs_cli.experiment.trace import TraceBuilder
 from avs_cli.logio.convert import (
-    TOPIC_IMAGE,
-    TOPIC_JOINT_STATES,
     TOPIC_SERVO_STEP,
-    TOPIC_TF,
     TOPIC_TRUTH_STEP,
     TOPICS,
 )
 from avs_cli.logio.reader import read_scenario_yaml, read_ticks, summarize
-from avs_cli.logio.safe_io import atomic_path, check_apart, create_run_folder, refuse_existing
 from avs_cli.logio.records import Tick
+from avs_cli.logio.safe_io import atomic_path, check_apart, create_run_folder, refuse_existing
 
 _NS_PER_S: Final = 1_000_000_000
 #: Timeline names of the rerun recording.

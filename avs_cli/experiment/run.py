@@ -25,15 +25,15 @@ from avs_cli.experiment.fault_metrics import fault_summary
 from avs_cli.experiment.metrics import strict_json_values, summarize, summary_json
 from avs_cli.experiment.plots import affine_figure, points_figure
 from avs_cli.experiment.scenario import Scenario, resolved_yaml
-from avs_cli.experiment.trace import Trace, TraceBuilder
-from avs_cli.experiment.verdicts import judged
 from avs_cli.experiment.scene import link_transforms, log_scene
-from avs_cli.experiment.truth import truth_step
 from avs_cli.experiment.study_metrics import StudyRecorder
-from avs_cli.logio.sinks import log_path as format_log_path
-from avs_cli.logio.sinks import open_sink
+from avs_cli.experiment.trace import Trace, TraceBuilder
+from avs_cli.experiment.truth import truth_step
+from avs_cli.experiment.verdicts import judged
 from avs_cli.logio.records import FaultState, JointState, Tick
 from avs_cli.logio.safe_io import atomic_path, create_run_folder, write_atomic
+from avs_cli.logio.sinks import log_path as format_log_path
+from avs_cli.logio.sinks import open_sink
 from avs_cli.sim.faults import FaultInjector, Injected
 from avs_cli.sim.world import World
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -68,7 +68,8 @@ class CameraModel(StrictModel):
 
 
 class ArmModel(StrictModel):
-    start_deg: dict[str, Annotated[float, Field(ge=-limits.MAX_JOINT_DEG, le=limits.MAX_JOINT_DEG)]] = Field(default_factory=lambda: {"S2": 20.0, "E1": 40.0, "W1": 30.0})
+    start_deg: dict[str, Annotated[float, Field(ge=-limits.MAX_JOINT_DEG, le=limits.MAX_JOINT_DEG)]] = Field(
+        default_factory=lambda: {"S2": 20.0, "E1": 40.0, "W1": 30.0})
     locked_joint: str = "S3"
     physics_substeps: int = Field(8, ge=1, le=1000)
     gravity: bool = True
@@ -97,14 +98,14 @@ class MotionModel(StrictModel):
     ``amount`` degrees about ``axis`` (a name or a 3-vector in the initial camera frame)."""
 
     kind: Literal["translate", "rotate"]
-    axis: Union[Literal["right", "left", "up", "down", "away", "toward", "optical"], tuple[Num, Num, Num]]
+    axis: Literal["right", "left", "up", "down", "away", "toward", "optical"] | tuple[Num, Num, Num]
     amount: float
     start_s: float = Field(ge=0.0, le=limits.MAX_DURATION_S)
     end_s: float = Field(le=limits.MAX_DURATION_S)
     profile: Literal["cosine", "triangle"] = "cosine"
 
     @model_validator(mode="after")
-    def _ordered(self) -> "MotionModel":
+    def _ordered(self) -> MotionModel:
         if self.end_s <= self.start_s:
             raise ValueError(f"end_s ({self.end_s}) must be after start_s ({self.start_s})")
         if not isinstance(self.axis, str) and np.linalg.norm(self.axis) == 0.0:
@@ -154,8 +155,8 @@ class EstimatorModel(StrictModel):
     values); ``W0``: W_i(0) = W0·I; ``kind``: fixed W (Broyden-type) or rls (covariance)."""
 
     kind: Literal["fixed", "rls"] = "fixed"
-    rho_a: Union[Num, list[Num]] = 1.0
-    rho_x: Union[Num, list[Num]] = 1.0
+    rho_a: Num | list[Num] = 1.0
+    rho_x: Num | list[Num] = 1.0
     W0: float = Field(1.0, gt=0.0, le=limits.MAX_ABS_ENTRY)
     min_command_norm: float = Field(0.0, ge=0.0, le=limits.MAX_ABS_ENTRY)
 
@@ -176,13 +177,13 @@ class ControllerModel(StrictModel):
     ``excitation``."""
 
     law: Literal["eq5", "eq13", "eq14", "oracle_ibvs"] = "eq14"
-    J_a0: Union[Matrix, Literal["from_J_x0"]]
+    J_a0: Matrix | Literal["from_J_x0"]
     J_x0: Matrix
-    K_a: Union[Num, list[Num], Matrix] = Field(default_factory=lambda: [0.03, 0.03, 0.8, 1.5])
-    K_x: Union[Num, list[Num], Matrix] = 0.001
-    k_r: Union[list[Num], Literal["joint_limit_avoidance"], None] = None
+    K_a: Num | list[Num] | Matrix = Field(default_factory=lambda: [0.03, 0.03, 0.8, 1.5])
+    K_x: Num | list[Num] | Matrix = 0.001
+    k_r: list[Num] | Literal["joint_limit_avoidance"] | None = None
     k_r_gain: float = Field(1.0, gt=0.0, le=limits.MAX_ABS_ENTRY)
-    excitation: Union[ExcitationModel, None] = None
+    excitation: ExcitationModel | None = None
     rcond: float = Field(1e-6, gt=0.0, lt=1.0)
     null_damping: float = Field(0.0, ge=0.0, le=limits.MAX_ABS_ENTRY)
     rate_limit: float = Field(0.0, ge=0.0, le=limits.MAX_ABS_ENTRY)
@@ -243,7 +244,7 @@ class Scenario(StrictModel):
         return int(round(self.duration_s / self.period_s))
 
     @model_validator(mode="after")
-    def _shapes(self) -> "Scenario":
+    def _shapes(self) -> Scenario:
         check_servo_shapes(self.controller, self.estimator, self.n_joints, 2 * self.tracker.n_markers,
                            extendable=self.arm.locked_joint == "none")
         for i, motion in enumerate(self.target.motions):
@@ -279,7 +280,8 @@ def check_budget(s: Scenario) -> None:
     if size > limits.MAX_LOG_BYTES:
         raise ValueError(
             f"duration_s: the log would take about {limits.human_bytes(size)} on disk ({s.n_ticks} ticks of "
-            f"{s.camera.width_px}x{s.camera.height_px} images); the limit is {limits.human_bytes(limits.MAX_LOG_BYTES)} "
+            f"{s.camera.width_px}x{s.camera.height_px} images); the limit is "
+            f"{limits.human_bytes(limits.MAX_LOG_BYTES)} "
             "(limits.MAX_LOG_BYTES)"
         )
     window = s.tracker.template_px + 2 * s.tracker.search_px

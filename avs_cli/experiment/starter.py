@@ -84,7 +84,8 @@ def new_scenario(name: str, path: Path | None = None) -> Path:
 def _motion_label(motion: Any) -> str:
     if not isinstance(motion, dict):
         return repr(motion)
-    return f"{motion.get('kind', '?')} {motion.get('axis', '?')} ({motion.get('start_s', '?')}-{motion.get('end_s', '?')} s)"
+    window = f"{motion.get('start_s', '?')}-{motion.get('end_s', '?')} s"
+    return f"{motion.get('kind', '?')} {motion.get('axis', '?')} ({window})"
 
 
 def shortened(

@@ -284,6 +284,7 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
     stems = [s for s, _, _ in SECTIONS if not only or s in only]
     inputs: set[Path] = set()
     built = []
+    batch_dirs: list[Path] = []  # the batches the page is made from: their code is its fingerprint
     for stem, title, blurb in SECTIONS:
         if stem not in stems:
             continue
@@ -296,6 +297,7 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
         if reduced:
             the_plan = reduce_plan(the_plan, lambda t, s=stem: s)
         runs = out_dir / RUNS_DIR / stem
+        batch_dirs.append(runs)
         if not (reuse and (runs / "index.json").exists()):
             if executor is None:
                 raise ScenarioError("avs study needs an executor to run the sweeps (or --reuse)")
@@ -318,5 +320,5 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
                             "(the page names its inputs relative to it)") from None
     path = out_dir / "README.md"
     made_by = command + (" --reduced" if reduced else "")
-    path.write_text(page(built, reduced, made_by) + footer(stamp(rel, Path(root), made_by)))
+    path.write_text(page(built, reduced, made_by) + footer(stamp(rel, Path(root), made_by, batches=batch_dirs)))
     return path

@@ -202,7 +202,8 @@ def load_sweep(path: Path, start_index: int = 0) -> Target:
     bases = raw.get("base")
     bases = [bases] if isinstance(bases, str) else bases
     if not isinstance(bases, list) or not bases or not all(isinstance(b, str) for b in bases):
-        raise ScenarioError(f"{where}: base: must name one scenario file or a list of them (relative to the sweep file)")
+        raise ScenarioError(f"{where}: base: must name one scenario file or a list of them "
+                            "(relative to the sweep file)")
     common = _as_assignments(raw.get("set"), f"{where}: set")
     variants = _variants(raw.get("variants"), f"{where}: variants")
     grid = _axis_lists(raw.get("grid"), f"{where}: grid", same_length=False)

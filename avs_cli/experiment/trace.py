@@ -44,7 +44,7 @@ class TraceBuilder:
         r["stop_reason"].append(s.safe_stop_reason)
         self._faults.append(tuple(tick.faults.active) if tick.faults is not None else ())
 
-    def build(self) -> "Trace":
+    def build(self) -> Trace:
         arrays = {k: np.asarray(v) for k, v in self._rows.items()}
         return Trace(**arrays, faults=tuple(self._faults))
 

@@ -49,9 +49,9 @@ from rosbags.typesys.store import Typestore
 
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
+from avs_cli.geometry import quaternion_from_rotation
 from avs_cli.logio import cdr, msgs
 from avs_cli.logio.records import CameraModel, FrameTransform, JointState, Scene, Tick, TruthStep
-from avs_cli.geometry import quaternion_from_rotation
 
 TOPIC_SCENARIO: Final = "/avs/scenario"
 TOPIC_TF_STATIC: Final = "/tf_static"

@@ -25,7 +25,6 @@ from rosbags.rosbag1 import Writer
 from avs_cli.core.records import ServoStep
 from avs_cli.logio import msgs
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
-from avs_cli.logio.sink import SinkBase
 from avs_cli.logio.convert import (
     ONCE_TOPICS,
     TOPIC_SCENARIO,
@@ -36,6 +35,7 @@ from avs_cli.logio.convert import (
     tick_messages,
 )
 from avs_cli.logio.records import Tick
+from avs_cli.logio.sink import SinkBase
 
 #: Uncompressed chunk size [bytes] (rosbags' threshold; rosbag's own default is 768 KiB).
 CHUNK_SIZE_BYTES: Final = 1024 * 1024

@@ -40,13 +40,13 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlu
 
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
-from avs_cli.logio.sink import SinkBase
 from avs_cli.logio.convert import (
     ONCE_TOPICS,
     typestore,
 )
 from avs_cli.logio.mcap_sink import DEFAULT_ZSTD_LEVEL
 from avs_cli.logio.records import Scene
+from avs_cli.logio.sink import SinkBase
 
 Storage = Literal["mcap", "sqlite3"]
 

@@ -27,10 +27,10 @@ from types import TracebackType
 import cv2
 import numpy as np
 import numpy.typing as npt
-from avs_cli.sim._pybullet import pb
 
 from avs_cli.errors import SimError
 from avs_cli.geometry import axis_rotation, quaternion_from_rotation, rpy_matrix
+from avs_cli.sim._pybullet import pb
 from avs_cli.sim.config import PA10_JOINTS, SimConfig
 from avs_cli.sim.motion import Transform, target_offset, validate_motion
 from avs_cli.sim.warp_camera import WarpCamera

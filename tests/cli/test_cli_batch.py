@@ -11,10 +11,10 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from testkit import one_line_error
 from typer.testing import CliRunner
 
 from avs_cli.cli import app
-from testkit import one_line_error
 
 runner = CliRunner()
 

@@ -5,12 +5,12 @@ import math
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from testkit import PAPER
 
 from avs_cli.errors import ScenarioError
 from avs_cli.experiment import expect
 from avs_cli.experiment.expect import PhaseKeys, evaluate, evaluate_aggregates, metric_value, parse
 from avs_cli.experiment.scenario import load_scenario
-from testkit import PAPER
 
 KEYS = PhaseKeys.of(["rest", "1: translate right 0.25", "2: translate up 0.2", "3: rotate optical 10"])
 

@@ -4,10 +4,10 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from testkit import PAPER, ROOT
 
 from avs_cli.errors import ScenarioError
 from avs_cli.experiment.sweep import load_sweep, plan
-from testkit import PAPER, ROOT
 
 
 def _write(folder: Path, name: str, text: str) -> Path:

@@ -12,10 +12,10 @@ from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from avs_cli.geometry import rotation_from_quaternion
 from avs_cli.logio import msgs
 from avs_cli.logio.convert import CAMERA_FRAME, ONCE_TOPICS, TICK_TOPICS, TOPICS
 from avs_cli.logio.reader import read_metadata, read_scenario_yaml
-from avs_cli.geometry import rotation_from_quaternion
 
 
 @pytest.fixture

@@ -7,12 +7,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from sim_helpers import disc_centroids, match_to, small_config
 
 from avs_cli.errors import SimError
 from avs_cli.sim.config import ArmConfig, Motion, SimConfig
 from avs_cli.sim.world import World
-
-from sim_helpers import disc_centroids, match_to, small_config
 
 #: Projected marker centres must land on the rendered disc centroids within this [px]
 #: (the brief asks ~0.5 px; 0.25 px also catches a half-pixel principal-point slip).
