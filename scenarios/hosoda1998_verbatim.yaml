@@ -48,10 +48,10 @@ controller:
   null_damping: 0.0
   rate_limit: 0.0
 # What was found (README, "Results"), stated so that CI notices when a change alters it: the
-# paper's numbers alone do not hold the view here. Phase 1 ends with λ not back; at the
-# rotation the tracker loses every template and the run does not recover.
+# paper's numbers alone do not hold the view here. Phase 2 ends with λ not back; at the
+# rotation the loop is lost (README, "Results").
 expect:
-  - phase[right].back == false
+  - phase[up].back == false
   # The divergence monitor (recovery.monitor, on by default) stops the arm at the rotation's
   # start, before a 16.6 deg/tick command is sent. With --set recovery.monitor.enabled=false
   # (the plain loop) all templates are lost at 50.13 s and the arm is driven into its limits.

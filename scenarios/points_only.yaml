@@ -45,10 +45,17 @@ controller:
   K_x: 0.03
   null_damping: 5.0
   rate_limit: 0.3
-# What was found: eq. (5) tracks the whole path, with a large transient during the first
-# motion while Ĵ_x adapts from the paper's arbitrary Ĵ_x(0).
+# What was found: eq. (5) holds the view through every motion, but it drifts while the target
+# is still (rest phase: 7.5 px by 4 s, from the paper's arbitrary Ĵ_x(0); pybullet's renderer hid
+# it, its images do not change below an edge pixel's motion) and has a 10.5 px transient in the
+# first motion while Ĵ_x adapts.
 expect:
   - outcome == completed
   - all.tracker_lost_any == false
-  - all.back == true
-  - phase[right].peak_point_error_px > 10 px
+  - phase[rest].back == false
+  - phase[rest].peak_point_error_px > 5 px
+  - phase[right].back == true
+  - phase[up].back == true
+  - phase[optical].back == true
+  - phase[away].back == true
+  - phase[right].peak_point_error_px > 8 px
