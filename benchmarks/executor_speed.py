@@ -32,7 +32,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "hosoda1998.yaml"
 
 
-def spec(run_id: str, side_px: int, seconds: float, *extra: str, figures: bool = True, keep_log: bool = True) -> RunSpec:
+def spec(
+    run_id: str, side_px: int, seconds: float, *extra: str, figures: bool = True, keep_log: bool = True
+) -> RunSpec:
     raw = load_raw(PAPER)
     small = side_px < 100
     motion = f"[{{kind: translate, axis: right, amount: 0.05, start_s: {seconds / 4}, end_s: {seconds / 2}}}]"

@@ -44,7 +44,8 @@ def run_once(scenario: Path, renderer: str) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         done = subprocess.run(
-            [_avs(), "run", str(scenario), "--set", f"camera.renderer={renderer}", "--out", str(Path(tmp) / "run"), "-q"],
+            [_avs(), "run", str(scenario), "--set", f"camera.renderer={renderer}",
+             "--out", str(Path(tmp) / "run"), "-q"],
             capture_output=True,
         )
         wall = time.perf_counter() - t0

@@ -5,8 +5,9 @@ with MCAP and with sqlite3 storage, ROS 1 bag) it writes TICKS (default 300) syn
 with render-like images (smooth gradient, four dark discs, grey-level noise std 2) and prints:
 per-tick write cost [ms] (median and mean of ``sink.write``, serialisation and compression
 included, one core; every topic an ``avs run`` log has: CameraInfo, the arm's eight link
-transforms on /tf, the image overlays, the once-per-log /tf_static and /robot_description), bytes per tick, read-back ticks per second (``read_ticks``, every image
-touched), and memory flatness: the resident set size [MiB] after 10 % and after 100 % of a
+transforms on /tf, the image overlays, the once-per-log /tf_static and /robot_description),
+bytes per tick, read-back ticks per second (``read_ticks``, every image touched), and memory
+flatness: the resident set size [MiB] after 10 % and after 100 % of a
 LONG_TICKS-tick run (default 3000, ~100 s at 30 Hz), each format in a fresh process.
 Targets: <= 2 ms per tick written; >= 1,000 ticks/s read back for MCAP; flat memory.
 """
@@ -143,7 +144,8 @@ def main() -> None:
     count = int(sys.argv[1]) if len(sys.argv) > 1 else 300
     long_count = int(sys.argv[2]) if len(sys.argv) > 2 else 3000
     print(f"{count} ticks at {SHAPE[0]}x{SHAPE[1]} mono8; memory over {long_count} ticks")
-    header = f"{'format':<20}{'write ms med':>13}{'mean':>8}{'KiB/tick':>10}{'read ticks/s':>14}{'RSS MiB 10%→100%':>20}"
+    header = (f"{'format':<20}{'write ms med':>13}{'mean':>8}{'KiB/tick':>10}{'read ticks/s':>14}"
+              f"{'RSS MiB 10%→100%':>20}")
     print(header)
     for label, fmt, storage, name in VARIANTS:
         with tempfile.TemporaryDirectory() as tmp:

@@ -164,8 +164,10 @@ def main(argv: list[str]) -> None:
     print(f"  largest tracked-motion error vs the true projection: pybullet "
           f"{ls['max_tracking_error_pybullet_px']:.3f} px, warp {ls['max_tracking_error_warp_px']:.3f} px")
     print(f"  mean |grey difference|: marker regions {ls['mean_abs_diff_marker_regions']:.2f}, "
-          f"elsewhere {ls['mean_abs_diff_elsewhere']:.3f}; pixels differing {100 * ls['share_of_pixels_differing']:.2f} %")
-    print(f"  render ms (median): pybullet {ls['render_ms_pybullet_median']:.2f}, warp {ls['render_ms_warp_median']:.3f}")
+          f"elsewhere {ls['mean_abs_diff_elsewhere']:.3f}; "
+          f"pixels differing {100 * ls['share_of_pixels_differing']:.2f} %")
+    print(f"  render ms (median): pybullet {ls['render_ms_pybullet_median']:.2f}, "
+          f"warp {ls['render_ms_warp_median']:.3f}")
     print(f"  ticks with a lost template (either stream): {ls['ticks_with_a_lost_template']}")
     if not args.skip_runs:
         report["runs"] = full_runs(args.scenario, args.duration)

@@ -14,7 +14,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "avs_cli"
 
 FORBIDDEN = {
-    "core": ("avs_cli.sim", "avs_cli.logio", "avs_cli.experiment", "avs_cli.cli", "pybullet", "matplotlib", "mcap", "rosbags"),
+    "core": ("avs_cli.sim", "avs_cli.logio", "avs_cli.experiment", "avs_cli.cli",
+             "pybullet", "matplotlib", "mcap", "rosbags"),
     "sim": ("avs_cli.logio", "avs_cli.experiment", "avs_cli.cli", "avs_cli.core"),
     "logio": ("avs_cli.sim", "avs_cli.experiment", "avs_cli.cli", "pybullet"),
     "experiment": ("avs_cli.cli",),

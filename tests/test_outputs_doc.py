@@ -97,7 +97,8 @@ def outputs(tmp_path_factory) -> dict[str, Path]:
     offline = runner.invoke(app, ["compare", "--offline", str(log), "--grid", "controller.K_a[0]=0.03,0.1",
                                   "--out", str(folder / "off"), "-q"])
     assert offline.exit_code == 0, offline.output
-    batch = runner.invoke(app, ["batch", str(ROOT / "scenarios" / "quick.yaml"), "--jobs", "1", "--out", str(folder / "batch")])
+    batch = runner.invoke(app, ["batch", str(ROOT / "scenarios" / "quick.yaml"), "--jobs", "1",
+                                "--out", str(folder / "batch")])
     assert batch.exit_code in (0, 1), batch.output
     inspect = runner.invoke(app, ["inspect", str(log), "--json"])
     assert inspect.exit_code == 0, inspect.output

@@ -27,7 +27,9 @@ def entities(tmp_path_factory) -> dict[str, set[str]]:
     log = run_scenario(load_scenario(PAPER, TINY), folder / "run", figures=False).log_path
     rrd = folder / "run.rrd"
     subprocess.run([RERUN, "mcap", "convert", str(log), "-o", str(rrd)], check=True, capture_output=True, timeout=300)
-    printed = subprocess.run([RERUN, "rrd", "print", str(rrd)], check=True, capture_output=True, text=True, timeout=300).stdout
+    printed = subprocess.run(
+        [RERUN, "rrd", "print", str(rrd)], check=True, capture_output=True, text=True, timeout=300
+    ).stdout
     found: dict[str, set[str]] = {}
     for entity, columns in re.findall(r" - (/\S+) - data columns: \[([^\]]*)\]", printed):
         found.setdefault(entity, set()).update(columns.split())
@@ -35,7 +37,8 @@ def entities(tmp_path_factory) -> dict[str, set[str]]:
 
 
 def test_rerun_turns_camera_info_into_a_pinhole_of_the_image_size(entities) -> None:
-    assert {"Pinhole:image_from_camera", "Pinhole:resolution", "Pinhole:parent_frame"} <= entities["/camera/camera_info"]
+    assert {"Pinhole:image_from_camera", "Pinhole:resolution",
+            "Pinhole:parent_frame"} <= entities["/camera/camera_info"]
 
 
 def test_rerun_reads_the_image_and_its_optical_frame(entities) -> None:

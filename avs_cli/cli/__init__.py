@@ -10,7 +10,6 @@ import sys
 from typing import IO, Any
 
 import typer
-from typer.core import TyperGroup
 
 try:  # newer typer vendors its own click: its usage errors are that click's
     from typer._click.exceptions import NoArgsIsHelpError, UsageError
@@ -80,7 +79,9 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
 ) -> None:
     pass
 

@@ -33,7 +33,8 @@ def batch_command(
         help="Scenario files, sweep files, or folders (every *.yaml under them that is a scenario or a sweep).",
         show_default=False)],
     out_dir: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Batch folder [default: results/batch-<time>]. Must be new or empty, unless --resume.")] = None,
+        "--out", "-o",
+        help="Batch folder [default: results/batch-<time>]. Must be new or empty, unless --resume.")] = None,
     jobs: Annotated[int | None, typer.Option(
         "--jobs", "-j", min=1, help="Runs at a time: local worker processes, or the LocalCluster's workers "
                                     "[default: the cores; 2 for dask].")] = None,
@@ -42,11 +43,14 @@ def batch_command(
         help="local: worker processes on this machine; dask: a Dask LocalCluster, or the cluster at "
              "--scheduler (pip install -e '.[dask]').")] = "local",
     scheduler: Annotated[str | None, typer.Option(
-        "--scheduler", metavar="ADDRESS", help="Join an existing Dask cluster, e.g. tcp://head:8786 (implies --executor dask).")] = None,
+        "--scheduler", metavar="ADDRESS",
+        help="Join an existing Dask cluster, e.g. tcp://head:8786 (implies --executor dask).")] = None,
     resume: Annotated[bool, typer.Option(
-        "--resume", help="Continue the batch in --out: skip runs that completed with the same scenario, run the rest.")] = False,
+        "--resume",
+        help="Continue the batch in --out: skip runs that completed with the same scenario, run the rest.")] = False,
     timeout: Annotated[float | None, typer.Option(
-        "--timeout", min=0.1, help="Seconds one run may take; a run past it is stopped and recorded as timeout.")] = None,
+        "--timeout", min=0.1,
+        help="Seconds one run may take; a run past it is stopped and recorded as timeout.")] = None,
     junit: Annotated[Path | None, typer.Option(
         "--junit", help="Write JUnit XML: one test case per run and per expectation (for CI).")] = None,
     no_figures: Annotated[bool, typer.Option(

@@ -35,7 +35,9 @@ def bench(
     raw["target"]["motions"] = [m for m in raw["target"]["motions"] if m["end_s"] <= duration]
     s = scenario_from_mapping(raw, str(scenario))
     result = benchmark(s)
-    table = Table(title=f"avs bench {s.name} ({result['image']}, {result['renderer']} renderer, {result['ticks']} ticks)")
+    table = Table(
+        title=f"avs bench {s.name} ({result['image']}, {result['renderer']} renderer, {result['ticks']} ticks)"
+    )
     table.add_column("stage")
     table.add_column("median ms / tick", justify="right")
     table.add_column("mean ms / tick", justify="right")

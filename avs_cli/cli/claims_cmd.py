@@ -23,11 +23,13 @@ def claims_command(
         "scenarios/claims/claims.yaml"),
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="Where the page goes (the runs under runs/).")] = Path(
         "results/claims"),
-    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Runs at a time [default: the cores].")] = None,
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", min=1, help="Runs at a time [default: the cores].")
+    ] = None,
     executor: Annotated[str, typer.Option("--executor", "-e", metavar="local|dask",
                                           help="Where the runs go (as for avs batch).")] = "local",
     scheduler: Annotated[str | None, typer.Option("--scheduler", metavar="ADDRESS",
-                                                     help="An existing Dask cluster (implies --executor dask).")] = None,
+                                                  help="An existing Dask cluster (implies --executor dask).")] = None,
     reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from OUT/runs/ without re-running.")] = False,
     check: Annotated[bool, typer.Option(
         "--check", help="Regenerate the study into a scratch folder under results/ and exit 1 if its page "

@@ -75,7 +75,9 @@ def expected_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 @contextmanager
-def progress_bar(label: str, total: int, enabled: bool = True, unit: str = "ticks") -> Iterator[Callable[[int, int], None]]:
+def progress_bar(
+    label: str, total: int, enabled: bool = True, unit: str = "ticks"
+) -> Iterator[Callable[[int, int], None]]:
     if not enabled or not sys.stderr.isatty():
         yield lambda done, total_: None
         return
@@ -171,5 +173,7 @@ def expectation_lines(summary: dict) -> list[str]:
         mark = "pass" if r["pass"] else "FAIL"
         lines.append(escape(f"  {mark}  {r['expect']}   (value {_fmt_value(r.get('value'))}{margin})"))
     failed = sum(not r["pass"] for r in records)
-    lines.append(f"expectations: {len(records) - failed} of {len(records)} hold" + (f", {failed} FAIL" if failed else ""))
+    lines.append(
+        f"expectations: {len(records) - failed} of {len(records)} hold" + (f", {failed} FAIL" if failed else "")
+    )
     return lines

@@ -103,7 +103,10 @@ def replay(
     ] = False,
     web_port: Annotated[int, typer.Option("--web-port", help="With --serve: the web viewer's port.")] = 9090,
     host: Annotated[
-        str, typer.Option("--host", help="With --serve: the address to listen on (not loopback: reachable from the network).")
+        str,
+        typer.Option(
+            "--host", help="With --serve: the address to listen on (not loopback: reachable from the network)."
+        ),
     ] = "127.0.0.1",
     force: Annotated[bool, typer.Option("--force", help="Replace an existing non-empty --plots folder.")] = False,
     grpc_port: Annotated[int, typer.Option("--grpc-port", help="With --serve: the recording's gRPC port.")] = 9876,

@@ -15,7 +15,9 @@ from avs_cli.errors import ScenarioError
 @app.command("reprocess")
 @expected_errors
 def reprocess_command(
-    log: Annotated[Path, typer.Argument(help="A log written by avs run (log.mcap), or with --image-topic a ROS 1/ROS 2 bag or MCAP avs did not write.")],
+    log: Annotated[Path, typer.Argument(
+        help="A log written by avs run (log.mcap), or with --image-topic a ROS 1/ROS 2 bag or MCAP avs did not "
+             "write.")],
     set_: Annotated[
         list[str] | None,
         typer.Option("--set", "-s", metavar="KEY.PATH=VALUE",
@@ -25,12 +27,17 @@ def reprocess_command(
     out_dir: Annotated[
         Path | None, typer.Option("--out", "-o", help="Output folder [default: next to LOG, reprocess-<hash>].")
     ] = None,
-    no_log: Annotated[bool, typer.Option("--no-log", help="Skip the reprocess log: diff.json only (decodes only the images and the recorded steps).")] = False,
+    no_log: Annotated[bool, typer.Option(
+        "--no-log",
+        help="Skip the reprocess log: diff.json only (decodes only the images and the recorded steps).")] = False,
     figure: Annotated[
-        bool | None, typer.Option("--figure/--no-figure", help="Draw diff.png [default: with the log, not with --no-log].")
+        bool | None,
+        typer.Option("--figure/--no-figure", help="Draw diff.png [default: with the log, not with --no-log]."),
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
-    force: Annotated[bool, typer.Option("--force", help="Replace an existing non-empty --out folder (when done).")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace an existing non-empty --out folder (when done).")
+    ] = False,
     image_topic: Annotated[
         str | None, typer.Option("--image-topic", help="A bag avs did not write: its sensor_msgs/Image topic "
                                                        "(mono8, rgb8, bgr8). Needs --joint-topic and --setup.")

@@ -28,7 +28,8 @@ def run(
     set_: Annotated[
         list[str] | None,
         typer.Option("--set", "-s", metavar="KEY.PATH=VALUE",
-                     help="Override a scenario field (YAML value), e.g. --set controller.K_a='[0.05,0.05,0.8,1.5]'. Repeatable."),
+                     help="Override a scenario field (YAML value), e.g. --set controller.K_a='[0.05,0.05,0.8,1.5]'. "
+                          "Repeatable."),
     ] = None,
     out_dir: Annotated[
         Path | None, typer.Option("--out", "-o", help="Output folder [default: results/<scenario name>/<run id>].")
@@ -36,7 +37,8 @@ def run(
     no_figures: Annotated[bool, typer.Option("--no-figures", help="Skip affine.png and points.png.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
     force: Annotated[
-        bool, typer.Option("--force", help="Replace an existing non-empty --out folder (atomically, when the run ends).")
+        bool,
+        typer.Option("--force", help="Replace an existing non-empty --out folder (atomically, when the run ends)."),
     ] = False,
     log_format: Annotated[
         str | None,

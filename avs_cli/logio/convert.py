@@ -499,7 +499,8 @@ def overlay_cdr(tick: Tick, sec: int, nanosec: int, template_px: int) -> list[tu
         nanosec,
         circles=[(xy, DESIRED_DIAMETER_PX, LINE_THICKNESS_PX, clear, COLOR_DESIRED) for xy in desired],
         points=[
-            (ANNOTATION_POINTS, tracked, COLOR_TRACKED, np.array(tracked_colors).reshape(-1, 4), COLOR_TRACKED, POINT_SIZE_PX),
+            (ANNOTATION_POINTS, tracked, COLOR_TRACKED, np.array(tracked_colors).reshape(-1, 4), COLOR_TRACKED,
+             POINT_SIZE_PX),
             (ANNOTATION_LINE_LIST, segments, COLOR_TEMPLATE, no_colors, clear, LINE_THICKNESS_PX),
         ],
     )

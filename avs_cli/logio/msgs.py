@@ -146,7 +146,8 @@ sensor_msgs/RegionOfInterest roi
 """
 
 IMAGE_MARKER_TYPE: Final = "visualization_msgs/msg/ImageMarker"
-IMAGE_MARKER_MSG: Final = """\
+# Two adjacent literals (one line of the definition is split in two): the text is unchanged.
+IMAGE_MARKER_MSG: Final = ("""\
 int32 CIRCLE=0
 int32 LINE_STRIP=1
 int32 LINE_LIST=2
@@ -166,11 +167,12 @@ float32 scale  # the diameter for a circle, etc.
 std_msgs/ColorRGBA outline_color
 uint8 filled  # whether to fill in the shape with color
 std_msgs/ColorRGBA fill_color  # color [0.0-1.0]
-builtin_interfaces/Duration lifetime  # How long the object should last before being automatically deleted.  0 means forever
+builtin_interfaces/Duration lifetime  # How long the object should last before being """
+"""automatically deleted.  0 means forever
 
 geometry_msgs/Point[] points  # used for LINE_STRIP/LINE_LIST/POINTS/etc., 2D in pixel coords
 std_msgs/ColorRGBA[] outline_colors  # a color for each line, point, etc.
-"""
+""")
 
 FOXGLOVE_POINT2_TYPE: Final = "foxglove_msgs/msg/Point2"
 FOXGLOVE_POINT2_MSG: Final = """\
@@ -234,7 +236,8 @@ foxglove_msgs/Color outline_color
 """
 
 FOXGLOVE_POINTS_ANNOTATION_TYPE: Final = "foxglove_msgs/msg/PointsAnnotation"
-FOXGLOVE_POINTS_ANNOTATION_MSG: Final = """\
+# Two adjacent literals (one line of the definition is split in two): the text is unchanged.
+FOXGLOVE_POINTS_ANNOTATION_MSG: Final = ("""\
 # foxglove_msgs/msg/PointsAnnotation
 # An array of points on a 2D image
 
@@ -268,7 +271,8 @@ foxglove_msgs/Point2[] points
 # Outline color
 foxglove_msgs/Color outline_color
 
-# Per-point colors, if `type` is `POINTS`, or per-segment stroke colors, if `type` is `LINE_LIST`, `LINE_STRIP` or `LINE_LOOP`.
+# Per-point colors, if `type` is `POINTS`, or per-segment stroke colors, if `type` is `LINE_LIST`, """
+"""`LINE_STRIP` or `LINE_LOOP`.
 foxglove_msgs/Color[] outline_colors
 
 # Fill color
@@ -276,7 +280,7 @@ foxglove_msgs/Color fill_color
 
 # Stroke thickness in pixels
 float64 thickness
-"""
+""")
 
 FOXGLOVE_TEXT_ANNOTATION_TYPE: Final = "foxglove_msgs/msg/TextAnnotation"
 FOXGLOVE_TEXT_ANNOTATION_MSG: Final = """\

@@ -9,8 +9,8 @@ size stored, no content checksum), and ROS 1's ``roslz4`` decoder refuses all th
 
 The scenario YAML goes out as the first ``/avs/scenario`` message (ROS 1 bags have no
 metadata record); it, ``/tf_static`` and ``/robot_description`` are latched (``latching=1``
-in their connection headers), as ROS 1 publishers of them are. The bag's index is written when the sink closes: a killed run leaves a bag
-that needs ``rosbag reindex``.
+in their connection headers), as ROS 1 publishers of them are. The bag's index is written
+when the sink closes: a killed run leaves a bag that needs ``rosbag reindex``.
 """
 
 from __future__ import annotations

@@ -63,8 +63,9 @@ class SinkBase:
     """The lifecycle every sink shares (a :class:`LogSink`).
 
     The constructor only stores its arguments; ``__enter__`` refuses a path that exists
-    (a log is never overwritten: it goes into a fresh folder, see :mod:`.safe_io`), opens the format's writer (:meth:`_open_writer`: anything with
-    ``write(connection, stamp_ns, data)`` and ``close()``) and adds our connections;
+    (a log is never overwritten: it goes into a fresh folder, see :mod:`.safe_io`), opens the
+    format's writer (:meth:`_open_writer`: anything with ``write(connection, stamp_ns, data)``
+    and ``close()``) and adds our connections;
     ``__exit__`` always finishes the log and never masks the error that ended the ``with``
     block. The scenario goes out once, before the first message, at that message's stamp,
     and with it the ``scene`` (if given: /tf_static, /robot_description; CameraInfo beside

@@ -19,7 +19,7 @@ from avs_cli.cli import app
 runner = CliRunner()
 
 #: 1.5 s at 96x96: one small move right; a run is a few seconds of work
-QUICK = """\
+QUICK = ("""\
 name: quick
 duration_s: 1.5
 camera: {width_px: 96, height_px: 96}
@@ -29,13 +29,14 @@ target:
     - {kind: translate, axis: right, amount: 0.03, start_s: 0.3, end_s: 1.2}
 controller:
   J_a0: [[5,0,0,5,0,1],[0,-5,-1,1,-5,1],[1,1,1,1,0,2],[-5,1,1,1,1,1]]
-  J_x0: [[1,0,0,1,0,1],[0,-1,-1,1,-1,1],[2,0,0,1,0,2],[0,-2,-1,1,-1,2],[3,0,0,1,0,1],[0,-3,-1,3,-1,1],[4,0,0,4,0,1],[0,-4,-1,1,-4,1]]
+  J_x0: [[1,0,0,1,0,1],[0,-1,-1,1,-1,1],[2,0,0,1,0,2],[0,-2,-1,1,-1,2],"""  # one line of YAML in two literals
+"""[3,0,0,1,0,1],[0,-3,-1,3,-1,1],[4,0,0,4,0,1],[0,-4,-1,1,-4,1]]
   null_damping: 5
   rate_limit: 0.25
 expect:
   - all.tracker_losses == 0
   - phase[right].peak.d_x < 12 px
-"""
+""")
 
 
 def _files(tmp_path: Path, sweep_expect: str = "max(all.peak_point_error_px) < 50 px") -> tuple[Path, Path]:
@@ -169,8 +170,8 @@ def test_an_existing_folder_is_refused_unless_resumed(finished):
 def test_ctrl_c_keeps_what_finished_exits_130_and_resume_completes_it(tmp_path):
     scenario, sweep = _files(tmp_path)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-c", "from avs_cli.cli import main; main()", "batch", str(sweep), "--out", str(out), "--jobs", "1",
-           "--no-figures"]
+    cmd = [sys.executable, "-c", "from avs_cli.cli import main; main()", "batch", str(sweep), "--out", str(out),
+           "--jobs", "1", "--no-figures"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:

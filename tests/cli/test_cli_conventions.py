@@ -34,7 +34,7 @@ def help_of(*args: str) -> str:
 def test_every_command_lists_a_complete_short_line() -> None:
     listing = help_of().split("Commands:")[1]
     for name in COMMANDS:
-        (line,) = [l for l in listing.splitlines() if l.split()[:1] == [name]]
+        (line,) = [candidate for candidate in listing.splitlines() if candidate.split()[:1] == [name]]
         assert line.split(None, 1)[1] == SHORT_HELP[name]
         assert SHORT_HELP[name].endswith(".") and "..." not in line
         assert len(line) <= 80
@@ -80,7 +80,9 @@ def test_inspect_json_is_one_object_of_the_documented_schema(tiny_log) -> None:
     result = runner.invoke(app, ["inspect", str(tiny_log), "--json"])
     assert result.exit_code == 0, result.output
     report = json.loads(result.output)
-    assert set(report) == {"schema", "path", "format", "duration_s", "ticks", "ended", "ended_detail", "scenario", "topics"}
+    assert set(report) == {
+        "schema", "path", "format", "duration_s", "ticks", "ended", "ended_detail", "scenario", "topics"
+    }
     assert report["schema"] == JSON_SCHEMA and report["format"] == "mcap"
     assert report["ended"] == "complete" and report["ticks"] == 61
     assert set(report["scenario"]) == {"name", "parameters"}
@@ -119,7 +121,7 @@ def test_run_duration_drops_the_motions_that_end_later_and_says_so(tmp_path) -> 
         args += ["--set", o]
     result = runner.invoke(app, args)
     assert result.exit_code in (0, 1), result.output  # 1: the paper's expect: lines need the phases
-    (note,) = [l for l in result.output.splitlines() if "--duration" in l]
+    (note,) = [line for line in result.output.splitlines() if "--duration" in line]
     assert "dropped 4 motion(s)" in note and "rotate optical (46.0-52.0 s)" in note
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["ticks"] == round(1 / 0.033)

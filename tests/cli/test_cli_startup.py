@@ -34,7 +34,8 @@ print('LOADED', ','.join(loaded))
 
 def _loaded(args: list[str]) -> list[str]:
     done = subprocess.run(
-        [sys.executable, "-c", PROBE.format(args=args, heavy=HEAVY)], capture_output=True, text=True, timeout=120, check=False
+        [sys.executable, "-c", PROBE.format(args=args, heavy=HEAVY)],
+        capture_output=True, text=True, timeout=120, check=False,
     )
     assert done.returncode == 0, done.stdout + done.stderr
     line = [x for x in done.stdout.splitlines() if x.startswith("LOADED")][-1]

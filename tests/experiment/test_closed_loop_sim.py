@@ -65,7 +65,8 @@ def test_the_true_jacobian_predicts_the_point_motion_better_than_the_initial_gue
 
 
 def test_the_same_scenario_and_seed_give_the_same_step_messages(short_scenario, tmp_path):
-    noisy = short_scenario.model_copy(update={"duration_s": 1.5, "target": short_scenario.target.model_copy(update={"motions": []}),
+    noisy = short_scenario.model_copy(update={"duration_s": 1.5,
+                                                "target": short_scenario.target.model_copy(update={"motions": []}),
                                                 "camera": short_scenario.camera.model_copy(update={"noise_std": 2.0})})
     a = run_scenario(noisy, tmp_path / "a", figures=False)
     b = run_scenario(noisy, tmp_path / "b", figures=False)

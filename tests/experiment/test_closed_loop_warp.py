@@ -53,7 +53,8 @@ def test_the_same_seed_gives_the_same_noisy_run(tmp_path):
 
     def step_payloads(path):
         with open(path, "rb") as f:
-            return [(m.log_time, m.data) for _, c, m in make_reader(f).iter_messages(topics=["/avs/step", "/camera/image"])]
+            return [(m.log_time, m.data)
+                    for _, c, m in make_reader(f).iter_messages(topics=["/avs/step", "/camera/image"])]
 
     pa, pb = step_payloads(a.log_path), step_payloads(b.log_path)
     assert len(pa) == 2 * scenario.n_ticks

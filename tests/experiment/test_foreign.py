@@ -65,8 +65,8 @@ def _image_msg(store, k: int, encoding: str):
         data, step = np.repeat(grey, 2).reshape(-1), 2 * WIDTH
     Image = store.types["sensor_msgs/msg/Image"]
     stamp = START_NS + k * FRAME_NS
-    return stamp, Image(header=_header(store, stamp, k, "cam"), height=HEIGHT, width=WIDTH, encoding=encoding, is_bigendian=0,
-                        step=step, data=np.ascontiguousarray(data, dtype=np.uint8))
+    return stamp, Image(header=_header(store, stamp, k, "cam"), height=HEIGHT, width=WIDTH, encoding=encoding,
+                        is_bigendian=0, step=step, data=np.ascontiguousarray(data, dtype=np.uint8))
 
 
 def _joint_msgs(store):

@@ -83,7 +83,9 @@ def test_the_rerun_log_keeps_the_recorded_ticks_and_adds_the_rerun_steps_on_repr
     assert [stamp for stamp, _ in rerun] == [t.stamp_ns for t in recorded]
     for (_, back), step in zip(rerun, result.steps, strict=True):
         for name in STEP_FIELDS:
-            assert same_bits(getattr(back, name), np.asarray(getattr(step, name), dtype=np.asarray(getattr(back, name)).dtype)), name
+            assert same_bits(
+                getattr(back, name), np.asarray(getattr(step, name), dtype=np.asarray(getattr(back, name)).dtype)
+            ), name
     assert not all(same_bits(b.command, r.servo.command) for (_, b), r in zip(rerun, recorded))
 
 

@@ -30,7 +30,9 @@ def logs(tmp_path_factory):
 def test_rosbags_convert_turns_an_avs_log_into_the_other_ros_format(logs, tmp_path, source, destination):
     ticks, paths = logs
     out = tmp_path / destination
-    subprocess.run([CONVERT, "--src", str(paths[source]), "--dst", str(out)], check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [CONVERT, "--src", str(paths[source]), "--dst", str(out)], check=True, capture_output=True, timeout=120
+    )
     back = list(read_ticks(out))
     assert len(back) == len(ticks)
     for written, read in zip(ticks, back, strict=True):

@@ -294,7 +294,9 @@ def test_the_original_ros1_rosbag_package_reads_the_bag(logs, ticks):
         topic: [msgtype.replace("/msg/", "/"), 1 if topic in ONCE_TOPICS else TICKS]
         for topic, msgtype in TOPICS.items()
     }
-    assert {k.replace("/", "/msg/", 1): v for k, v in out["md5"].items() if not k.startswith(("avs", "foxglove"))} == NOETIC_MD5
+    assert {
+        k.replace("/", "/msg/", 1): v for k, v in out["md5"].items() if not k.startswith(("avs", "foxglove"))
+    } == NOETIC_MD5
     assert out["scenario"] == SCENARIO_YAML
     assert out["stamps"] == [t.stamp_ns for t in ticks]
     assert out["seq"] == list(range(TICKS))
