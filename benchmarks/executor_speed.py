@@ -41,7 +41,7 @@ def spec(
     for assignment in (f"camera.width_px={side_px}", f"camera.height_px={side_px}",
                        f"tracker.template_px={7 if small else 11}", f"tracker.search_px={4 if small else 6}",
                        f"tracker.min_marker_area_px={2 if small else 4}", f"duration_s={seconds}",
-                       f"target.motions={motion}", *extra):
+                       f"target.motions={motion}", "expect=[]", *extra):
         apply_override(raw, assignment)
     return RunSpec(run_id, raw, f"{PAPER.name} [{run_id}]", figures=figures, keep_log=keep_log)
 

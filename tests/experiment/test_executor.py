@@ -32,6 +32,7 @@ SMALL = [
     "tracker.template_px=7",
     "tracker.search_px=4",
     "tracker.min_marker_area_px=2",
+    "expect=[]",  # the paper's checks are about its four motions, not this one
 ]
 
 
