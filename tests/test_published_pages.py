@@ -1,0 +1,56 @@
+"""Published results pages say what today's code and inputs produce (their fingerprints)."""
+
+from pathlib import Path
+
+from testkit import ROOT
+
+from avs_cli.experiment.fingerprint import fingerprint, normalised_source, read_stamp, stale_pages, stamp
+
+
+def test_every_published_page_carries_todays_fingerprint():
+    problems = stale_pages(ROOT / "results", ROOT)
+    assert not problems, "\n".join(problems)
+
+
+def test_the_claims_page_is_published_with_its_inputs():
+    recorded = read_stamp((ROOT / "results" / "claims" / "README.md").read_text())
+    assert recorded is not None and recorded.command.startswith("avs claims")
+    assert "scenarios/claims/claims.yaml" in recorded.inputs and "scenarios/hosoda1998.yaml" in recorded.inputs
+
+
+def test_a_changed_input_changes_the_fingerprint(tmp_path):
+    (tmp_path / "a.yaml").write_text("x: 1\n")
+    before = fingerprint([Path("a.yaml")], tmp_path)
+    (tmp_path / "a.yaml").write_text("x: 2\n")
+    assert fingerprint([Path("a.yaml")], tmp_path) != before
+
+
+def test_docstrings_comments_and_blank_lines_do_not_count_but_code_does():
+    base = 'def f(x):\n    """Doc."""\n    return x + 1\n'
+    assert normalised_source(base) == normalised_source(
+        'def f(x):\n    """Other words."""\n\n    # why\n    return x + 1\n'
+    )
+    assert normalised_source(base) != normalised_source(base.replace("+ 1", "+ 2"))
+
+
+def test_a_stale_page_is_reported_with_the_command_that_regenerates_it(tmp_path):
+    (tmp_path / "in.yaml").write_text("x: 1\n")
+    page = tmp_path / "results" / "study" / "README.md"
+    page.parent.mkdir(parents=True)
+    page.write_text("# page\n" + stamp([Path("in.yaml")], tmp_path, "avs study").line() + "\n")
+    assert stale_pages(tmp_path / "results", tmp_path) == []
+    (tmp_path / "in.yaml").write_text("x: 2\n")
+    assert stale_pages(tmp_path / "results", tmp_path) == [
+        "results/study/README.md is stale (made by other code or inputs than today's): regenerate it with "
+        "`avs study` and commit the page with its figures"]
+
+
+def test_a_page_rebuilt_from_runs_of_other_code_carries_that_codes_fingerprint(tmp_path):
+    (tmp_path / "in.yaml").write_text("x: 1\n")
+    batch = tmp_path / "runs"
+    batch.mkdir()
+    (batch / "batch.json").write_text('{"code_sha256": "old code"}')
+    page = tmp_path / "results" / "study" / "README.md"
+    page.parent.mkdir(parents=True)
+    page.write_text(stamp([Path("in.yaml")], tmp_path, "avs study", batches=[batch]).line() + "\n")
+    assert "is stale" in stale_pages(tmp_path / "results", tmp_path)[0]
