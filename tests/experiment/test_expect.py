@@ -105,7 +105,7 @@ def _paper(*lines):
 
 def test_the_paper_scenario_declares_its_checks():
     s = load_scenario(PAPER)
-    assert "all.back == true" in s.expect and "all.own_feature_moves_most == true" in s.expect
+    assert "all.back == true" in s.expect and "phase[right].own_feature_moves_most == true" in s.expect
 
 
 def test_an_unknown_metric_is_refused_listing_the_names_that_exist():
