@@ -33,6 +33,7 @@ def bench(
     raw = full.model_dump(mode="json", by_alias=True)
     raw["duration_s"] = duration
     raw["target"]["motions"] = [m for m in raw["target"]["motions"] if m["end_s"] <= duration]
+    raw["expect"] = []  # a benchmark judges nothing (and the lines may name phases cut off here)
     s = scenario_from_mapping(raw, str(scenario))
     result = benchmark(s)
     table = Table(

@@ -92,7 +92,9 @@ def shortened(
     path: Path, overrides: list[str] | tuple[str, ...], duration_s: float
 ) -> tuple[Scenario, list[str]]:
     """The scenario at ``path`` (with ``overrides``) run for ``duration_s`` [s]: the target
-    motions that end later are dropped (their labels returned), the rest are unchanged."""
+    motions that end later are dropped (their labels returned), the rest are unchanged. When a
+    motion is dropped the scenario's ``expect:`` block goes too (returned as a last label): its
+    lines speak of the whole path, and may name phases that are no longer there."""
     if not duration_s > 0.0:
         raise ScenarioError(f"--duration must be positive, got {duration_s} s")
     raw = load_raw(path)
@@ -110,4 +112,7 @@ def shortened(
             else:
                 kept.append(motion)
         target["motions"] = kept
+    if dropped and raw.get("expect"):
+        dropped.append(f"and the expect: block ({len(raw['expect'])} lines about the whole path)")
+        raw["expect"] = []
     return scenario_from_mapping(raw, str(path), [*overrides, f"duration_s={duration_s}"]), dropped

@@ -125,3 +125,15 @@ def test_run_duration_drops_the_motions_that_end_later_and_says_so(tmp_path) -> 
     assert "dropped 4 motion(s)" in note and "rotate optical (46.0-52.0 s)" in note
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["ticks"] == round(1 / 0.033)
+
+
+def test_run_duration_drops_the_expect_block_with_the_motions_it_spoke_of(tmp_path) -> None:
+    small = [o for o in TINY if not o.startswith(("duration_s", "target.motions", "expect"))]
+    args = ["run", str(PAPER), "--duration", "1", "-q", "--no-figures", "--out", str(tmp_path / "run")]
+    for o in small:
+        args += ["--set", o]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output  # no expectations left to fail
+    (note,) = [line for line in result.output.splitlines() if "--duration" in line]
+    assert "and the expect: block (8 lines about the whole path)" in note
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["expectations"] == []
