@@ -21,6 +21,7 @@ SHORT_HELP: Final[dict[str, str]] = {
     "replay": "Replay a log as figures or a rerun recording.",
     "reprocess": "Re-run a log's images with changed gains.",
     "new": "Write a commented scenario to start from.",
+    "study": "Run the reviewer's study: baselines, tilts, seeds.",
 }
 #: Metavars for typer's type labels (what is inside its ``<...>``), by lower-case label.
 _TYPE_METAVARS: Final[dict[str, str]] = {

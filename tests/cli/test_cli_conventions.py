@@ -137,3 +137,10 @@ def test_run_duration_drops_the_expect_block_with_the_motions_it_spoke_of(tmp_pa
     (note,) = [line for line in result.output.splitlines() if "--duration" in line]
     assert "and the expect: block (8 lines about the whole path)" in note
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["expectations"] == []
+
+
+def test_every_command_has_its_complete_short_line() -> None:
+    from avs_cli.cli import app as root
+
+    names = {c.name for c in root.registered_commands}
+    assert names == set(SHORT_HELP), names ^ set(SHORT_HELP)
