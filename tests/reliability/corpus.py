@@ -29,19 +29,14 @@ from typing import Any
 
 import yaml
 
-ROOT = Path(__file__).resolve().parents[2]
-PAPER = ROOT / "scenarios" / "hosoda1998.yaml"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # testkit, also when run as a script
+from testkit import PAPER, SHORT  # noqa: E402 - after the path it needs
 
-#: a short, low-resolution run (so a case that wrongly validates costs seconds, not minutes)
-BASE_OVERRIDES = [
+#: a short, low-resolution run (so a case that wrongly validates costs seconds, not minutes):
+#: testkit's short run, cut to 1 s with a motion that fits in it
+BASE_OVERRIDES = [o for o in SHORT if not o.startswith(("duration_s", "target.motions"))] + [
     "duration_s=1.0",
-    "camera.width_px=160",
-    "camera.height_px=160",
-    "tracker.template_px=11",
-    "tracker.search_px=6",
-    "tracker.min_marker_area_px=4",
     "target.motions=[{kind: translate, axis: right, amount: 0.03, start_s: 0.2, end_s: 0.8}]",
-    "expect=[]",
 ]
 #: the log formats a corrupted-log case can start from: (log.format, log.storage, file in the run folder)
 LOG_FORMATS = {
