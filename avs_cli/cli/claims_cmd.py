@@ -11,7 +11,7 @@ from typing import Annotated
 import typer
 
 from avs_cli.cli import app
-from avs_cli.cli.common import expected_errors, out
+from avs_cli.cli.common import ExecutorOption, JobsOption, SchedulerOption, expected_errors, out
 
 COMMAND = "avs claims"
 
@@ -23,13 +23,9 @@ def claims_command(
         "scenarios/claims/claims.yaml"),
     out_dir: Annotated[Path, typer.Option("--out", "-o", help="Where the page goes (the runs under runs/).")] = Path(
         "results/claims"),
-    jobs: Annotated[
-        int | None, typer.Option("--jobs", "-j", min=1, help="Runs at a time [default: the cores].")
-    ] = None,
-    executor: Annotated[str, typer.Option("--executor", "-e", metavar="local|dask",
-                                          help="Where the runs go (as for avs batch).")] = "local",
-    scheduler: Annotated[str | None, typer.Option("--scheduler", metavar="ADDRESS",
-                                                  help="An existing Dask cluster (implies --executor dask).")] = None,
+    jobs: JobsOption = None,
+    executor: ExecutorOption = "local",
+    scheduler: SchedulerOption = None,
     reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from OUT/runs/ without re-running.")] = False,
     check: Annotated[bool, typer.Option(
         "--check", help="Regenerate the study into a scratch folder under results/ and exit 1 if its page "

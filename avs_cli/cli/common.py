@@ -11,7 +11,7 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -177,3 +177,11 @@ def expectation_lines(summary: dict) -> list[str]:
         f"expectations: {len(records) - failed} of {len(records)} hold" + (f", {failed} FAIL" if failed else "")
     )
     return lines
+
+
+# The options every page-making study command shares (avs claims, avs study): one definition.
+JobsOption = Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Runs at a time [default: the cores].")]
+ExecutorOption = Annotated[str, typer.Option("--executor", "-e", metavar="local|dask",
+                                             help="Where the runs go (as for avs batch).")]
+SchedulerOption = Annotated[str | None, typer.Option(
+    "--scheduler", metavar="ADDRESS", help="An existing Dask cluster (implies --executor dask).")]

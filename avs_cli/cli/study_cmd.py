@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from avs_cli.cli import app
-from avs_cli.cli.common import expected_errors, out
+from avs_cli.cli.common import ExecutorOption, JobsOption, SchedulerOption, expected_errors, out
 
 COMMAND = "avs study"
 
@@ -25,12 +25,9 @@ def study_command(
     only: Annotated[list[str] | None, typer.Option(
         "--only", help="Run only these sections (central, baselines, nullspace, adaptation, statistics, "
                        "seventh); repeatable.")] = None,
-    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1,
-                                             help="Runs at a time [default: the cores].")] = None,
-    executor: Annotated[str, typer.Option("--executor", "-e", metavar="local|dask",
-                                          help="Where the runs go (as for avs batch).")] = "local",
-    scheduler: Annotated[str | None, typer.Option(
-        "--scheduler", metavar="ADDRESS", help="An existing Dask cluster (implies --executor dask).")] = None,
+    jobs: JobsOption = None,
+    executor: ExecutorOption = "local",
+    scheduler: SchedulerOption = None,
     reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from OUT/runs/ without re-running.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No per-run lines.")] = False,
 ) -> None:
