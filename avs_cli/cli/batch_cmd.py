@@ -86,6 +86,8 @@ def batch_command(
     if out_dir is None:
         out_dir = Path("results") / f"batch-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     check_folder(out_dir, resume)
+    if junit is not None:
+        _check_junit(junit)
     command = "avs batch " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "avs batch"
     tty = sys.stderr.isatty() and not quiet
     with make_executor(kind, jobs, scheduler) as engine:  # an unreachable scheduler fails here, before any run
@@ -112,6 +114,26 @@ def batch_command(
         raise typer.Exit(130)
     if result.failed:
         raise typer.Exit(1)
+
+
+#: the start of every JUnit file avs batch writes: one that starts otherwise is not ours
+JUNIT_HEAD = '<testsuites name="avs batch">'
+
+
+def _check_junit(path: Path) -> None:
+    """--junit may replace a JUnit file an earlier avs batch wrote, nothing else."""
+    from avs_cli.errors import OutputError
+
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise OutputError(f"--junit {path}: not a regular file; choose another path")
+    if path.exists():
+        try:
+            head = path.read_text(errors="replace")[:200]
+        except OSError as error:
+            raise OutputError(f"--junit {path}: cannot read it ({error.strerror})") from None
+        if JUNIT_HEAD not in head:
+            raise OutputError(f"--junit {path} exists and is not a JUnit file avs batch wrote; "
+                              "choose another path or remove it")
 
 
 def _run_with_progress(run_batch, plan, out_dir, engine, command, resume, timeout, junit, figures, logs,

@@ -205,3 +205,12 @@ def test_dask_on_a_local_cluster_gives_the_same_index_as_local_processes(finishe
     assert _without_timings(_index(dask_out)) == _without_timings(_index(out))
     row = _index(dask_out)["rows"][0]
     assert (dask_out / row["log"]).stat().st_size == (out / row["log"]).stat().st_size
+
+
+def test_junit_never_replaces_a_file_avs_did_not_write(tmp_path):
+    scenario, _ = _files(tmp_path)
+    theirs = tmp_path / "report.xml"
+    theirs.write_text("<testsuites name='someone else'/>")
+    result = runner.invoke(app, ["batch", str(scenario), "--out", str(tmp_path / "out"), "--junit", str(theirs)])
+    assert "is not a JUnit file avs batch wrote" in one_line_error(result)
+    assert theirs.read_text() == "<testsuites name='someone else'/>" and not (tmp_path / "out").exists()
