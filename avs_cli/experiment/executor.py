@@ -81,6 +81,12 @@ _RUN_ID_RE = re.compile(r"^[A-Za-z0-9_.=-]+$")
 CONNECT_TIMEOUT_S = 5.0
 #: Dask workers of a LocalCluster when none are asked for
 DASK_LOCAL_WORKERS = 2
+#: Dask configuration of a LocalCluster's scheduler and workers (``benchmarks/executor_speed.py``
+#: measured the profiler's cost; a cluster of one's own takes the same keys in its Dask config)
+LOCAL_CLUSTER_CONFIG: dict[str, object] = {"distributed.worker.profile.enabled": False,
+                                           "distributed.admin.tick.interval": "500ms"}
+#: the module a LocalCluster's workers import on start (the simulation and the servo pipeline)
+WORKER_PRELOAD = "avs_cli.experiment.run"
 #: seconds a worker gets to exit after being asked to, before it is killed
 _STOP_GRACE_S = 2.0
 #: longest wait for any event, so a Ctrl-C is served promptly however the wait is implemented
@@ -487,12 +493,20 @@ class DaskExecutor:
         import logging
 
         if self.address is None:
-            self._cluster = distributed.LocalCluster(
-                n_workers=self.n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                # loopback only (scheduler, workers, nanny); no dashboard: the scheduler's small
-                # HTTP server on a free loopback port, not 8787 on every interface
-                host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                silence_logs=logging.ERROR)
+            import dask
+
+            # a run is one long pure-Python task: Dask's statistical profiler (every 10 ms) and
+            # its 20 ms event-loop health tick take the GIL from it for nothing we read; the
+            # workers inherit this configuration from their nannies
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                self._cluster = distributed.LocalCluster(
+                    n_workers=self.n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                    # loopback only (scheduler, workers, nanny); no dashboard: the scheduler's small
+                    # HTTP server on a free loopback port, not 8787 on every interface
+                    host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                    # pay for pybullet, OpenCV and matplotlib while the cluster starts, as a
+                    # local worker does before it says it is ready
+                    preload=[WORKER_PRELOAD], silence_logs=logging.ERROR)
             self._client = distributed.Client(self._cluster)
             return
         try:
