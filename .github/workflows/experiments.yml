@@ -1,6 +1,7 @@
 name: experiments
 
-# Every scenario under scenarios/ with its `expect:` block, as one batch, and the published
+# Every scenario under scenarios/ with its `expect:` block, as one batch (the study's ~400 runs
+# are left to the weekly study workflow, study.yml), and the published
 # claims page regenerated and compared with the committed one. Fails on a broken expectation
 # or a stale page; the batch's logs, index and JUnit report are kept as artifacts.
 on:
@@ -35,7 +36,7 @@ jobs:
           pip install -e '.[test,dask]'
       - name: Batch (every scenario, its expectations judged)
         id: batch
-        run: avs batch scenarios/ --junit results/junit.xml --out results/batch-ci
+        run: avs batch scenarios/ --exclude scenarios/study --junit results/junit.xml --out results/batch-ci
       - name: Claims page is up to date
         if: success() || failure()
         run: avs claims --check

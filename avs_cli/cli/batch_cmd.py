@@ -57,6 +57,10 @@ def batch_command(
         "--no-figures", help="No per-run figures and no sweep figures.")] = False,
     no_logs: Annotated[bool, typer.Option(
         "--no-logs", help="Delete each run's log once its summary is made (big sweeps).")] = False,
+    exclude: Annotated[list[str] | None, typer.Option(
+        "--exclude", "-x", metavar="PATTERN",
+        help="Leave out files whose path matches this glob (e.g. 'scenarios/study/*'), or a folder; "
+             "repeatable.")] = None,
     dry_run: Annotated[bool, typer.Option(
         "--dry-run", help="Validate and list the runs; run nothing.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress and no per-run lines.")] = False,
@@ -72,7 +76,7 @@ def batch_command(
     from avs_cli.experiment.executor import make_executor
     from avs_cli.experiment.sweep import plan as make_plan
 
-    plan = make_plan(targets)
+    plan = make_plan(targets, exclude or ())
     runs = plan.runs
     if dry_run:
         for t in plan.targets:

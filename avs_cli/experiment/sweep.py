@@ -30,6 +30,7 @@ expectation's metric names and units) before any run starts: bad input is one Sc
 
 from __future__ import annotations
 
+import fnmatch
 import hashlib
 import itertools
 import json
@@ -259,19 +260,35 @@ def classify(path: Path) -> str | None:
     return None
 
 
-def plan(targets: Sequence[Path]) -> Plan:
-    """Expand the command line's targets (files or folders) into a validated plan."""
+def excluded_by(path: Path, pattern: str) -> bool:
+    """``--exclude PATTERN``: a glob (``fnmatch``) on the file's path as listed, e.g.
+    ``scenarios/study/*.yaml``, or a folder (with or without a trailing ``/``) that holds it."""
+    text = path.as_posix()
+    folder = pattern.rstrip("/")
+    return fnmatch.fnmatchcase(text, pattern) or (bool(folder) and text.startswith(folder + "/"))
+
+
+def plan(targets: Sequence[Path], exclude: Sequence[str] = ()) -> Plan:
+    """Expand the command line's targets (files or folders) into a validated plan, leaving out
+    the files an ``exclude`` pattern names (:func:`excluded_by`; a pattern that names no file
+    is a ScenarioError: it is a typo, or the plan is not what its author thinks)."""
     if not targets:
         raise ScenarioError("give a scenario, a sweep file or a folder of them, e.g. avs batch scenarios/")
-    files: list[Path] = []
+    listed: list[Path] = []
     for t in targets:
         t = Path(t)
         if t.is_dir():
-            files += sorted(p for p in t.rglob("*.yaml") if p.is_file())
+            listed += sorted(p for p in t.rglob("*.yaml") if p.is_file())
         elif t.exists():
-            files.append(t)
+            listed.append(t)
         else:
             raise ScenarioError(f"{t}: no such file or folder")
+    for pattern in exclude:
+        if not any(excluded_by(f, pattern) for f in listed):
+            raise ScenarioError(f"--exclude {pattern}: matches none of the {len(listed)} files listed "
+                                f"(a glob on their paths as listed, e.g. {listed[0].parent.as_posix()}/*.yaml, "
+                                "or a folder)")
+    files = [f for f in listed if not any(excluded_by(f, pattern) for pattern in exclude)]
     seen: set[Path] = set()
     out: list[Target] = []
     skipped: list[str] = []
@@ -290,5 +307,6 @@ def plan(targets: Sequence[Path]) -> Plan:
         out.append(target)
     if not out:
         raise ScenarioError(f"no scenario or sweep file in {', '.join(str(t) for t in targets)}"
+                            + (f" once {len(listed) - len(files)} excluded" if exclude else "")
                             + (f" (skipped {len(skipped)} other YAML files)" if skipped else ""))
     return Plan(tuple(out), tuple(skipped))

@@ -143,6 +143,8 @@ def test_a_failing_expectation_exits_1_and_is_a_junit_failure(tmp_path):
 @pytest.mark.parametrize("args, match", [
     (["nothing.yaml"], "no such file or folder"),
     (["{sweep}", "--scheduler", "tcp://127.0.0.1:9"], "scheduler"),
+    (["{sweep}", "--exclude", "{sweep}x"], "matches none of the 1 files listed"),
+    (["{sweep}", "--exclude", "{sweep}"], "no scenario or sweep file in"),
 ])
 def test_bad_input_is_one_line_exit_2_and_nothing_is_written(tmp_path, args, match):
     _, sweep = _files(tmp_path)

@@ -98,3 +98,22 @@ def test_the_projects_scenarios_folder_plans_without_error():
     assert {"claims", "hosoda1998", "hosoda1998_verbatim"} <= names
     claims = next(t for t in p.targets if t.name == "claims")
     assert len(claims.runs) == 12
+
+
+def test_exclude_leaves_out_a_folder_or_a_glob_and_refuses_a_pattern_that_names_nothing(tmp_path):
+    (tmp_path / "study").mkdir()
+    (tmp_path / "one.yaml").write_text(PAPER.read_text())
+    (tmp_path / "two.yaml").write_text(PAPER.read_text())
+    _write(tmp_path / "study", "s.yaml", f"sweep: s\nbase: {PAPER}\nseeds: [3, 4]\n")
+    everything = plan([tmp_path])
+    assert len(everything.runs) == 4
+    for folder in (f"{tmp_path}/study", f"{tmp_path}/study/"):
+        assert [t.name for t in plan([tmp_path], [folder]).targets] == ["one", "two"]
+    assert [t.name for t in plan([tmp_path], [f"{tmp_path}/t*.yaml"]).targets] == ["one", "s"]
+    # run ids count only the runs that are planned
+    assert [r.run_id for r in plan([tmp_path], [f"{tmp_path}/one.yaml"]).runs] == \
+        ["0000-hosoda1998-s3", "0001-hosoda1998-s4", "0002-two"]
+    with pytest.raises(ScenarioError, match="--exclude .*studdy.*matches none of the 3 files"):
+        plan([tmp_path], [f"{tmp_path}/studdy"])
+    with pytest.raises(ScenarioError, match="once 3 excluded"):
+        plan([tmp_path], [f"{tmp_path}/*"])

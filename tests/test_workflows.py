@@ -1,0 +1,47 @@
+"""The GitHub workflows say what the project runs: their avs command lines plan without error,
+and the weekly study's matrix is the study's sections, so neither can drift from the code."""
+
+from __future__ import annotations
+
+import shlex
+from pathlib import Path
+
+import yaml
+
+from avs_cli.experiment.study import SECTIONS
+from avs_cli.experiment.sweep import plan
+
+ROOT = Path(__file__).resolve().parents[1]
+WORKFLOWS = ROOT / ".github" / "workflows"
+
+
+def _steps(name: str) -> dict[str, list[dict]]:
+    doc = yaml.safe_load((WORKFLOWS / name).read_text())
+    return {job: spec["steps"] for job, spec in doc["jobs"].items()}
+
+
+def _avs_lines(steps: list[dict]) -> list[list[str]]:
+    return [shlex.split(line) for s in steps for line in s.get("run", "").splitlines()
+            if line.strip().startswith("avs ")]
+
+
+def test_the_nightly_batch_plans_and_leaves_the_study_to_its_own_workflow(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    (batch,) = [argv for argv in _avs_lines(_steps("experiments.yml")["experiments"]) if argv[1] == "batch"]
+    targets = [Path(a) for a in batch[2:] if not a.startswith("-") and batch[batch.index(a) - 1] not in
+               ("--exclude", "-x", "--junit", "--out", "-o")]
+    excludes = [batch[i + 1] for i, a in enumerate(batch) if a in ("--exclude", "-x")]
+    nightly = plan(targets, excludes)
+    assert not any("study" in Path(r.source).parts for r in nightly.runs)
+    assert len(nightly.runs) < 150  # the nightly job's 180 minutes hold it on a 2-core runner
+    assert len(plan(targets).runs) - len(nightly.runs) >= 300  # what the weekly study runs instead
+
+
+def test_the_weekly_study_runs_every_section_and_writes_the_page_from_them():
+    doc = yaml.safe_load((WORKFLOWS / "study.yml").read_text())
+    assert doc["jobs"]["section"]["strategy"]["matrix"]["section"] == [s for s, _, _ in SECTIONS]
+    assert doc["jobs"]["section"]["timeout-minutes"] <= 360  # a hosted runner's limit
+    steps = _steps("study.yml")
+    assert ["avs", "study", "--only", "${{", "matrix.section", "}}", "--quiet"] in _avs_lines(steps["section"])
+    assert ["avs", "study", "--reuse"] in _avs_lines(steps["page"])
+    assert doc["jobs"]["page"]["needs"] == "section"
