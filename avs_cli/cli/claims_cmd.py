@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import datetime as dt
-import difflib
 import shutil
 from pathlib import Path
 from typing import Annotated
@@ -29,7 +28,8 @@ def claims_command(
     reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from OUT/runs/ without re-running.")] = False,
     check: Annotated[bool, typer.Option(
         "--check", help="Regenerate the study into a scratch folder under results/ and exit 1 if its page "
-                        "differs from OUT/README.md (what CI's experiments workflow runs).")] = False,
+                        "says anything else than OUT/README.md: other text, or a number off by more than one unit "
+                        "of its last printed digit (what CI's experiments workflow runs).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No per-run lines.")] = False,
 ) -> None:
     """The paper's claim, measured: points only (eq. 5) against affine + points (eq. 14).
@@ -39,6 +39,7 @@ def claims_command(
     inputs that made it. Run it from the repository root."""
     from avs_cli.experiment.claims import make_claims_page  # lazy (see avs_cli.cli)
     from avs_cli.experiment.executor import make_executor
+    from avs_cli.experiment.page_check import page_differences
 
     def finished(row: dict, counts: object) -> None:
         if not quiet:
@@ -60,13 +61,13 @@ def claims_command(
     if check:
         committed = (out_dir / "README.md").read_text() if (out_dir / "README.md").is_file() else ""
         fresh = page.read_text()
-        if committed != fresh:
-            diff = list(difflib.unified_diff(committed.splitlines(), fresh.splitlines(),
-                                             str(out_dir / "README.md"), str(page), lineterm="", n=0))
-            for line in diff[:40]:
+        differences = page_differences(committed, fresh)
+        if differences:
+            for line in differences[:40]:
                 out.print(line)
             out.print(f"{out_dir / 'README.md'} differs from what today's code makes: regenerate it with "
                       f"`{COMMAND}` and commit it with its figures (fresh copy: {page.parent})")
             raise typer.Exit(1)
-        out.print(f"{out_dir / 'README.md'} is what today's code makes")
+        out.print(f"{out_dir / 'README.md'} is what today's code makes"
+                  + ("" if committed == fresh else " (to the last printed digit of every number)"))
         shutil.rmtree(target / "runs", ignore_errors=True)

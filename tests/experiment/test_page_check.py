@@ -1,0 +1,47 @@
+"""avs claims --check: a page is the committed one when its text is and its numbers agree to
+their last printed digit."""
+
+from __future__ import annotations
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from avs_cli.experiment.page_check import page_differences
+
+PAGE = """\
+| eq14 K_x=0.9 | tracked | 1.03 px | 7.4× | 112 |
+fingerprint code 3f9a0c1e2b sha 12ab
+verdict: partly supported
+"""
+
+
+def test_the_same_page_has_no_difference():
+    assert page_differences(PAGE, PAGE) == []
+
+
+def test_a_number_off_by_one_last_digit_is_the_same_page():
+    assert page_differences(PAGE, PAGE.replace("1.03", "1.04").replace("7.4×", "7.3×").replace("112", "113")) == []
+
+
+def test_a_number_off_by_two_last_digits_or_printed_otherwise_is_a_difference():
+    assert page_differences(PAGE, PAGE.replace("1.03", "1.05")) == ["line 1: 1.03 -> 1.05"]
+    assert page_differences(PAGE, PAGE.replace("7.4×", "7.40×")) == ["line 1: 7.4 -> 7.40"]
+    assert page_differences(PAGE, PAGE.replace("112", "110")) == ["line 1: 112 -> 110"]
+
+
+def test_words_verdicts_hashes_and_lines_must_be_identical():
+    assert page_differences(PAGE, PAGE.replace("tracked", "sluggish"))[0].startswith("line 1: ")
+    assert page_differences(PAGE, PAGE.replace("partly", "not"))[0].startswith("line 3: ")
+    # digits inside a hash are text, not numbers: one changed digit there is a difference
+    assert page_differences(PAGE, PAGE.replace("3f9a0c1e2b", "3f9a0c1e2c"))[0].startswith("line 2: ")
+    assert page_differences(PAGE, PAGE.replace("sha 12ab", "sha 13ab"))[0].startswith("line 2: ")
+    assert page_differences(PAGE, PAGE + "one more line\n") == ["3 lines committed, 4 regenerated"]
+
+
+@given(st.integers(-10**6, 10**6), st.integers(0, 3), st.integers(-3, 3))
+def test_numbers_agree_exactly_when_within_one_unit_of_the_last_digit(units, decimals, step):
+    def show(k: int) -> str:
+        return f"{k / 10**decimals:.{decimals}f}"
+
+    a, b = f"peak {show(units)} px", f"peak {show(units + step)} px"
+    assert (page_differences(a, b) == []) == (abs(step) <= 1)
