@@ -285,6 +285,15 @@ def index_csv(rows: Sequence[dict]) -> str:
     return buffer.getvalue()
 
 
+def _expectation_case(cls: str, owner: str, e: dict, detail: str, counts: list[int]) -> str:
+    """One expectation (of a run or of an aggregate over seeds) as a JUnit test case, counted
+    in ``counts`` [tests, failures, errors]; ``detail`` follows the expectation in the message."""
+    counts[0] += 1
+    counts[1] += 0 if e["pass"] else 1
+    fail = "" if e["pass"] else f"<failure message={quoteattr(e['expect'] + detail)}/>"
+    return f'    <testcase classname={cls} name={quoteattr(owner + ": " + e["expect"])} time="0">{fail}</testcase>'
+
+
 def junit_xml(index: dict) -> str:
     """JUnit XML: one test case per run (an error when it did not complete) and one per
     expectation (a failure with the value), one per aggregate expectation; one suite per target."""
@@ -304,23 +313,14 @@ def junit_xml(index: dict) -> str:
         cases.append(f'    <testcase classname={cls} name={name} time="{r["wall_s"]:.3f}">{body}</testcase>')
         c[0] += 1
         for e in r["expectations"]:
-            c[0] += 1
-            text = f"{e['expect']}: value {_cell(e['value'])}, margin {_cell(e['margin'])}"
-            fail = "" if e["pass"] else f"<failure message={quoteattr(text)}/>"
-            c[1] += 0 if e["pass"] else 1
-            cases.append(f"    <testcase classname={cls} name={quoteattr(r['run_id'] + ': ' + e['expect'])} "
-                         f'time="0">{fail}</testcase>')
+            cases.append(_expectation_case(cls, r["run_id"], e, f": value {_cell(e['value'])}, "
+                                                                 f"margin {_cell(e['margin'])}", c))
     for a in index["aggregates"]:
         cases = by_target.setdefault(a["target"], [])
         c = counts.setdefault(a["target"], [0, 0, 0])
         cls = quoteattr(f"avs.{a['target']}")
         for e in a["expectations"]:
-            c[0] += 1
-            text = f"{e['expect']} over {e['runs']} runs: value {_cell(e['value'])}"
-            fail = "" if e["pass"] else f"<failure message={quoteattr(text)}/>"
-            c[1] += 0 if e["pass"] else 1
-            cases.append(f"    <testcase classname={cls} name={quoteattr(a['group'] + ': ' + e['expect'])} "
-                         f'time="0">{fail}</testcase>')
+            cases.append(_expectation_case(cls, a["group"], e, f" over {e['runs']} runs: value {_cell(e['value'])}", c))
     for target, cases in by_target.items():
         n, f, err = counts[target]
         suites.append(f"  <testsuite name={quoteattr(target)} tests=\"{n}\" failures=\"{f}\" errors=\"{err}\">\n"
