@@ -40,14 +40,7 @@ from avs_cli.logio.records import Tick
 from avs_cli.logio.safe_io import atomic_path, check_apart, create_run_folder, refuse_existing
 
 _NS_PER_S: Final = 1_000_000_000
-#: Timeline names of the rerun recording.
-SIM_TIMELINE: Final = "sim_time"
-TICK_TIMELINE: Final = "tick"
-FEATURE_NAMES: Final = ("d_x", "d_y", "lambda", "phi")
-#: Colours [RGB] of the drawn points.
-TRACKED_RGB: Final = (40, 200, 40)
-LOST_RGB: Final = (230, 30, 30)
-DESIRED_RGB: Final = (40, 120, 255)
+# the recording's timelines, entity names and colours are rerun_columns' (one definition)
 
 
 @dataclass(frozen=True)
