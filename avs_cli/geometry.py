@@ -68,8 +68,20 @@ def quaternion_from_rotation(R: np.ndarray) -> np.ndarray:
     R = np.asarray(R, dtype=np.float64)
     if R.shape != (3, 3):
         raise ValueError(f"expected a (3, 3) rotation matrix, got shape {R.shape}")
-    # Python floats: ~5x faster than numpy scalars for these few operations (/tf per tick).
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    return np.array(quaternion_from_rows(R.tolist()))
+
+
+def quaternion_from_rows(rows: list[list[float]]) -> tuple[float, float, float, float]:
+    """:func:`quaternion_from_rotation` on the rows of ``R`` as Python floats (the first three
+    entries of the first three rows: ``T.tolist()`` of a (4, 4) transform will do), unchecked.
+
+    The hot path of /tf (ten transforms per tick): Python floats are ~5x faster than numpy
+    scalars for these few operations, and no array is built.
+    """
+    row0, row1, row2 = rows[0], rows[1], rows[2]
+    r00, r01, r02 = row0[0], row0[1], row0[2]
+    r10, r11, r12 = row1[0], row1[1], row1[2]
+    r20, r21, r22 = row2[0], row2[1], row2[2]
     trace = r00 + r11 + r22
     # Each row: the four components scaled by 4 * (the one whose square root we take).
     if trace >= max(r00, r11, r22):
@@ -84,10 +96,10 @@ def quaternion_from_rotation(R: np.ndarray) -> np.ndarray:
     else:
         s = 2.0 * math.sqrt(max(1.0 - r00 - r11 + r22, 0.0))  # s = 4z
         q = (r02 + r20, r12 + r21, 0.25 * s * s, r10 - r01)
-    x, y, z, w = (c / s for c in q)
+    x, y, z, w = q[0] / s, q[1] / s, q[2] / s, q[3] / s
     norm = math.sqrt(x * x + y * y + z * z + w * w)
     sign = -1.0 if w < 0.0 else 1.0
-    return np.array([sign * x / norm, sign * y / norm, sign * z / norm, sign * w / norm])
+    return (sign * x / norm, sign * y / norm, sign * z / norm, sign * w / norm)
 
 
 def rotation_from_quaternion(q: np.ndarray) -> np.ndarray:

@@ -30,8 +30,11 @@ without the arm) puts world→camera_optical_frame on /tf directly. Overlay coor
 Foxglove's convention, the top-left corner of the top-left pixel at (0, 0): an image point
 (column, row) of ours (pixel centres at integers) is drawn at (column + 0.5, row + 0.5).
 
-CDR comes from the rosbags type store (generated, numpy-backed code): it serialises a 512×512
-mono8 image in ~10 µs, so no hand-written CDR is needed; a test checks its bytes against
+A tick's messages are written straight from the numbers by :mod:`.wire` (CDR for MCAP and
+ROS 2 bags, ROS 1 serialisation for ROS 1 bags), with templates compiled once per log: the
+type stores' generic serialisers spend most of a tick building message objects. The message
+objects of :func:`tick_messages` stay as the reference: tests check that the type stores'
+bytes for them equal :func:`serialize_tick`'s, and every message of a log against
 ``mcap_ros2``'s serialiser.
 """
 
@@ -39,9 +42,8 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
-from functools import cache
-from typing import Any, Final
+from functools import cache, lru_cache
+from typing import Any, Final, NamedTuple
 
 import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -50,7 +52,7 @@ from rosbags.typesys.store import Typestore
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.geometry import quaternion_from_rotation
-from avs_cli.logio import cdr, msgs
+from avs_cli.logio import msgs, wire
 from avs_cli.logio.records import CameraModel, FrameTransform, JointState, Scene, Tick, TruthStep
 
 TOPIC_SCENARIO: Final = "/avs/scenario"
@@ -170,9 +172,10 @@ def ros1_typestore() -> Typestore:
     return store
 
 
-@dataclass(frozen=True)
-class Serialized:
-    """One message ready for a log: topic, type, CDR bytes and its stamp [ns, simulated]."""
+class Serialized(NamedTuple):
+    """One message ready for a log: topic, type, its bytes (CDR, or ROS 1 in ROS 1 bags) and
+    its stamp [ns, simulated]. A NamedTuple: a tick makes ten of them, a frozen dataclass costs
+    ~3 µs each to build."""
 
     topic: str
     msgtype: str
@@ -180,12 +183,18 @@ class Serialized:
     stamp_ns: int
 
 
-def _time(store: Typestore, stamp_ns: int) -> object:
+def _sec_nanosec(stamp_ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of ``stamp_ns``; LogError if it does not fit builtin_interfaces/Time."""
     if not 0 <= stamp_ns // _NS_PER_S <= _INT32_MAX:
         raise LogError(
             f"stamp {stamp_ns} ns does not fit builtin_interfaces/Time (0 to 2^31 - 1 s)"
         )
     sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
+    return sec, nanosec
+
+
+def _time(store: Typestore, stamp_ns: int) -> object:
+    sec, nanosec = _sec_nanosec(stamp_ns)
     return store.types[msgs.TIME_TYPE](sec=sec, nanosec=nanosec)
 
 
@@ -218,18 +227,91 @@ def serialize_scenario(scenario_yaml: str, stamp_ns: int) -> Serialized:
     )
 
 
-def serialize_tick(tick: Tick, scene: Scene | None = None) -> list[Serialized]:
-    """The messages of one tick as CDR, in ``TICK_TOPICS`` order, all stamped ``tick.stamp_ns``."""
-    store = typestore()
-    return [
+def serialize_tick(
+    tick: Tick, scene: Scene | None = None, dialect: wire.Dialect = wire.CDR, seq: int = 0
+) -> list[Serialized]:
+    """The messages of one tick in ``TICK_TOPICS`` order, all stamped ``tick.stamp_ns``: CDR
+    (``wire.CDR``) or ROS 1 (``wire.ROS1``, whose headers carry ``seq``), written by
+    :mod:`.wire`; the same bytes as the type store's for :func:`tick_messages`' objects.
+    Without a ``scene`` (or a camera in it) there is no CameraInfo."""
+    stamp_ns = tick.stamp_ns
+    stamp = wire.time_bytes(*_sec_nanosec(stamp_ns))
+    header = wire.header_bytes(dialect, seq, stamp)
+    image = _checked_image(tick)
+    w_T_c = _pose("w_T_c", tick.w_T_c)
+    w_T_t = _pose("w_T_t", tick.w_T_t)
+    J_a_hat, J_x_hat = _checked_jacobians(tick)
+    out = [
         Serialized(
-            topic,
-            msgtype,
-            message if isinstance(message, bytes) else store.serialize_cdr(message, msgtype),
-            tick.stamp_ns,
+            TOPIC_IMAGE, msgs.IMAGE_TYPE,
+            wire.image(dialect, header, CAMERA_FRAME, image, IMAGE_ENCODING), stamp_ns,
         )
-        for topic, msgtype, message in tick_messages(tick, store, scene=scene, viewer_cdr=True)
     ]
+    if scene is not None and scene.camera is not None:
+        camera = _checked_camera(scene.camera, image.shape)
+        info = wire.camera_info(dialect, header, CAMERA_FRAME, camera.height_px, camera.width_px, _K(camera))
+        out.append(Serialized(TOPIC_CAMERA_INFO, msgs.CAMERA_INFO_TYPE, info, stamp_ns))
+    joints = tick.joints
+    out.append(Serialized(
+        TOPIC_JOINT_STATES, msgs.JOINT_STATE_TYPE,
+        wire.joint_state(dialect, header, tuple(joints.names), joints.position_rad, joints.velocity_rad_s),
+        stamp_ns,
+    ))
+    tf = wire.tf_message(dialect, header, tf_transforms(tick))
+    out.append(Serialized(TOPIC_TF, msgs.TF_MESSAGE_TYPE, tf, stamp_ns))
+    out += _overlay_wire(tick, scene.template_px if scene is not None else 0, dialect, header, stamp)
+    servo = wire.servo_step(
+        dialect, header, CAMERA_FRAME, tick.servo, tuple(tick.controlled_joints), tick.joint_unit,
+        tick.angle_unit, J_a_hat, J_x_hat,
+    )
+    out.append(Serialized(TOPIC_SERVO_STEP, msgs.SERVO_STEP_TYPE, servo, stamp_ns))
+    truth = wire.truth_step(dialect, header, CAMERA_FRAME, tick.truth, w_T_c, w_T_t)
+    out.append(Serialized(TOPIC_TRUTH_STEP, msgs.TRUTH_STEP_TYPE, truth, stamp_ns))
+    if tick.faults is not None:
+        faults = wire.fault_state(dialect, header, CAMERA_FRAME, tick.faults)
+        out.append(Serialized(TOPIC_FAULTS, msgs.FAULT_STATE_TYPE, faults, stamp_ns))
+    return out
+
+
+@lru_cache(maxsize=8)
+def _K(camera: CameraModel) -> tuple[float, ...]:
+    """``camera.K`` as nine floats, row-major (once per camera: a log has one)."""
+    return tuple(np.asarray(camera.K, dtype=np.float64).reshape(-1).tolist())
+
+
+def _checked_image(tick: Tick) -> np.ndarray:
+    image = np.asarray(tick.image)
+    if image.ndim != 2 or image.dtype != np.uint8:
+        raise LogError(f"tick image must be a 2-D uint8 array, got {image.ndim}-D {image.dtype}")
+    return image
+
+
+def _checked_camera(camera: CameraModel, shape: tuple[int, ...]) -> CameraModel:
+    height, width = shape
+    if (camera.height_px, camera.width_px) != (height, width):
+        raise LogError(
+            f"camera model is {camera.width_px}x{camera.height_px} px, the image {width}x{height}"
+        )
+    return camera
+
+
+def _checked_jacobians(tick: Tick) -> tuple[np.ndarray, np.ndarray]:
+    """The servo step's Ĵ_a and Ĵ_x as float64 matrices; LogError unless both are 2-D with one
+    column per controlled joint (and the affine vectors have four elements)."""
+    servo = tick.servo
+    n_joints = len(tick.controlled_joints)
+    J_a_hat = np.asarray(servo.J_a_hat, dtype=np.float64)
+    J_x_hat = np.asarray(servo.J_x_hat, dtype=np.float64)
+    for name, value in (("affine", servo.affine), ("affine_desired", servo.affine_desired)):
+        if np.size(value) != _AFFINE_SIZE:
+            raise LogError(f"servo.{name} must have 4 elements, got {np.size(value)}")
+    for name, matrix in (("J_a_hat", J_a_hat), ("J_x_hat", J_x_hat)):
+        if matrix.ndim != 2 or matrix.shape[1] != n_joints:
+            raise LogError(
+                f"servo.{name} must be 2-D with {n_joints} columns (controlled joints),"
+                f" got shape {matrix.shape}"
+            )
+    return J_a_hat, J_x_hat
 
 
 def tf_transforms(tick: Tick) -> list[tuple[str, str, np.ndarray]]:
@@ -241,14 +323,6 @@ def tf_transforms(tick: Tick) -> list[tuple[str, str, np.ndarray]]:
         entries = [(WORLD_FRAME, CAMERA_FRAME, _pose("w_T_c", tick.w_T_c))]
     entries.append((WORLD_FRAME, TARGET_FRAME, _pose("w_T_t", tick.w_T_t)))
     return entries
-
-
-@cache
-def _camera_info_cdr(camera: CameraModel, height: int, width: int) -> bytes:
-    """The CameraInfo of ``camera`` as CDR at stamp 0 (restamped per tick: it never changes)."""
-    store = typestore()
-    message = camera_info_message(store, _header(store, 0, CAMERA_FRAME, None), camera, (height, width))
-    return store.serialize_cdr(message, msgs.CAMERA_INFO_TYPE)
 
 
 def scene_messages(
@@ -298,12 +372,19 @@ def camera_static_transforms(
     )
 
 
-def serialize_step(topic: str, tick: Tick, step: ServoStep) -> Serialized:
-    """``step`` as an avs_msgs/msg/ServoStep (CDR) on ``topic``, with ``tick``'s stamp, joint
-    names and units: how a re-run's steps go next to the recorded ``/avs/step``."""
-    store = typestore()
-    message = servo_step_message(dataclasses.replace(tick, servo=step), store)
-    data = store.serialize_cdr(message, msgs.SERVO_STEP_TYPE)
+def serialize_step(
+    topic: str, tick: Tick, step: ServoStep, dialect: wire.Dialect = wire.CDR, seq: int = 0
+) -> Serialized:
+    """``step`` as an avs_msgs/msg/ServoStep on ``topic`` (CDR, or ROS 1 with header ``seq``),
+    with ``tick``'s stamp, joint names and units: how a re-run's steps go next to the recorded
+    ``/avs/step``."""
+    tick = dataclasses.replace(tick, servo=step)
+    J_a_hat, J_x_hat = _checked_jacobians(tick)
+    header = wire.header_bytes(dialect, seq, wire.time_bytes(*_sec_nanosec(tick.stamp_ns)))
+    data = wire.servo_step(
+        dialect, header, CAMERA_FRAME, step, tuple(tick.controlled_joints), tick.joint_unit,
+        tick.angle_unit, J_a_hat, J_x_hat,
+    )
     return Serialized(topic, msgs.SERVO_STEP_TYPE, data, tick.stamp_ns)
 
 
@@ -312,23 +393,20 @@ def tick_messages(
     store: Typestore,
     seq: int | None = None,
     scene: Scene | None = None,
-    viewer_cdr: bool = False,
 ) -> list[tuple[str, str, object]]:
-    """(topic, type, message object) of one tick, in ``TICK_TOPICS`` order.
+    """(topic, type, message object) of one tick, in ``TICK_TOPICS`` order: the reference
+    :func:`serialize_tick` is tested against (the sinks write that, not these objects).
 
     ``store`` is :func:`typestore` (ROS 2) or :func:`ros1_typestore`; for ROS 1 pass ``seq``,
     the headers' sequence number (ROS 2 headers have none). Without a ``scene`` (or a camera
-    in it) there is no CameraInfo. With ``viewer_cdr`` (ROS 2 only) the viewer messages
-    (CameraInfo, /tf, the overlays) come as CDR ``bytes`` from :mod:`.cdr` instead of objects.
+    in it) there is no CameraInfo.
     """
     types = store.types
     stamp = tick.stamp_ns
 
     def header(frame_id: str) -> object:
         return _header(store, stamp, frame_id, seq)
-    image = np.asarray(tick.image)
-    if image.ndim != 2 or image.dtype != np.uint8:
-        raise LogError(f"tick image must be a 2-D uint8 array, got {image.ndim}-D {image.dtype}")
+    image = _checked_image(tick)
     height, width = image.shape
     image_msg = types[msgs.IMAGE_TYPE](
         header=header(CAMERA_FRAME),
@@ -351,17 +429,9 @@ def tick_messages(
 
     w_T_c = _pose("w_T_c", tick.w_T_c)
     w_T_t = _pose("w_T_t", tick.w_T_t)
-    tf_entries = tf_transforms(tick)
-    if viewer_cdr:
-        sec, nanosec = divmod(int(stamp), _NS_PER_S)
-        tf_msg: object = cdr.tf_message(
-            sec, nanosec,
-            [(parent, child, T[:3, 3], quaternion_from_rotation(T[:3, :3])) for parent, child, T in tf_entries],
-        )
-    else:
-        tf_msg = types[msgs.TF_MESSAGE_TYPE](
-            transforms=[_transform(types, header(parent), child, T) for parent, child, T in tf_entries]
-        )
+    tf_msg = types[msgs.TF_MESSAGE_TYPE](
+        transforms=[_transform(types, header(parent), child, T) for parent, child, T in tf_transforms(tick)]
+    )
 
     step_msg = servo_step_message(tick, store, seq)
 
@@ -379,17 +449,9 @@ def tick_messages(
     template_px = scene.template_px if scene is not None else 0
     out: list[tuple[str, str, object]] = [(TOPIC_IMAGE, msgs.IMAGE_TYPE, image_msg)]
     if scene is not None and scene.camera is not None:
-        if viewer_cdr:
-            template = _camera_info_cdr(scene.camera, height, width)
-            info: object = cdr.restamped(template, sec, nanosec)
-        else:
-            info = camera_info_message(store, header(CAMERA_FRAME), scene.camera, (height, width))
+        info = camera_info_message(store, header(CAMERA_FRAME), scene.camera, (height, width))
         out.append((TOPIC_CAMERA_INFO, msgs.CAMERA_INFO_TYPE, info))
-    overlays = (
-        overlay_cdr(tick, sec, nanosec, template_px)
-        if viewer_cdr
-        else overlay_messages(tick, store, header(CAMERA_FRAME), template_px)
-    )
+    overlays = overlay_messages(tick, store, header(CAMERA_FRAME), template_px)
     out += [
         (TOPIC_JOINT_STATES, msgs.JOINT_STATE_TYPE, joint_msg),
         (TOPIC_TF, msgs.TF_MESSAGE_TYPE, tf_msg),
@@ -422,11 +484,7 @@ def camera_info_message(
 ) -> object:
     """sensor_msgs/CameraInfo of the true pinhole ``camera``: no distortion, R = I, P = [K | 0]."""
     height, width = shape
-    if (camera.height_px, camera.width_px) != (height, width):
-        raise LogError(
-            f"camera model is {camera.width_px}x{camera.height_px} px, the image {width}x{height}"
-        )
-    K = np.asarray(camera.K, dtype=np.float64)
+    K = np.asarray(_checked_camera(camera, shape).K, dtype=np.float64)
     types = store.types
     roi = types[msgs.REGION_OF_INTEREST_TYPE](
         x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
@@ -454,57 +512,82 @@ def camera_info_message(
 def template_box_corners(points: np.ndarray, template_px: int) -> np.ndarray:
     """(P, 4, 2) corners of the ``template_px``-wide boxes centred on ``points`` (P, 2), in the
     points' own pixel convention: the outer edges of the pixels a template covers."""
+    return np.asarray(points, dtype=np.float64)[:, None, :] + _box_corner_offsets(template_px)[None, :, :]
+
+
+@cache
+def _box_corner_offsets(template_px: int) -> np.ndarray:
+    """(4, 2) offsets of a template box's corners from its centre [px], clockwise from top left."""
     half = template_px / 2.0
-    offsets = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
-    return np.asarray(points, dtype=np.float64)[:, None, :] + offsets[None, :, :]
+    return np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
+
+
+#: The corners each LINE_LIST segment joins: the four edges of a box as point pairs.
+_BOX_EDGES: Final = [0, 1, 1, 2, 2, 3, 3, 0]
+_RGBA_TRACKED: Final = np.array(COLOR_TRACKED)
+_RGBA_LOST: Final = np.array(COLOR_LOST)
 
 
 def _overlay_geometry(
     tick: Tick, template_px: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[float, ...]]]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Tracked points (P, 2), desired points (P, 2), template box edges as LINE_LIST point
-    pairs (8P, 2), all in overlay coordinates, and the tracked points' colours."""
+    pairs (8P, 2), all in overlay coordinates, and the tracked points' colours (P, 4) RGBA."""
     servo = tick.servo
     tracked = np.asarray(servo.points, dtype=np.float64).reshape(-1, 2) + PIXEL_CORNER_OFFSET
     desired = np.asarray(servo.points_desired, dtype=np.float64).reshape(-1, 2) + PIXEL_CORNER_OFFSET
     lost = np.asarray(servo.tracker_lost, dtype=bool).reshape(-1)
     if lost.size != len(tracked):
         lost = np.zeros(len(tracked), dtype=bool)
-    boxes = template_box_corners(tracked, template_px) if template_px > 0 else np.zeros((0, 4, 2))
-    segments = boxes[:, [0, 1, 1, 2, 2, 3, 3, 0], :].reshape(-1, 2)  # LINE_LIST: edge pairs
-    tracked_colors = [COLOR_LOST if is_lost else COLOR_TRACKED for is_lost in lost]
+    if template_px > 0:  # each corner is the point plus an offset: template_box_corners' numbers
+        edges = _box_corner_offsets(template_px)[_BOX_EDGES]
+        segments = (tracked[:, None, :] + edges[None, :, :]).reshape(-1, 2)
+    else:
+        segments = np.zeros((0, 2))
+    tracked_colors = np.where(lost[:, None], _RGBA_LOST, _RGBA_TRACKED)
     return tracked, desired, segments, tracked_colors
 
 
-def overlay_cdr(tick: Tick, sec: int, nanosec: int, template_px: int) -> list[tuple[str, str, object]]:
-    """:func:`overlay_messages` as CDR bytes (see :mod:`.cdr`), the same bytes the type store
-    writes for those messages."""
-    tracked, desired, segments, tracked_colors = _overlay_geometry(tick, template_px)
+#: The overlays' styles in foxglove_msgs/ImageAnnotations (see :func:`overlay_messages`).
+_CLEAR: Final = (0.0, 0.0, 0.0, 0.0)
+_DESIRED_CIRCLES: Final = wire.CircleStyle(DESIRED_DIAMETER_PX, LINE_THICKNESS_PX, _CLEAR, COLOR_DESIRED)
+_TRACKED_POINTS: Final = wire.PointsStyle(ANNOTATION_POINTS, COLOR_TRACKED, COLOR_TRACKED, POINT_SIZE_PX)
+_TEMPLATE_LINES: Final = wire.PointsStyle(ANNOTATION_LINE_LIST, COLOR_TEMPLATE, _CLEAR, LINE_THICKNESS_PX)
+
+
+def _overlay_wire(
+    tick: Tick, template_px: int, dialect: wire.Dialect, header: bytes, stamp: bytes
+) -> list[Serialized]:
+    """:func:`overlay_messages` written by :mod:`.wire` (the same bytes)."""
+    tracked, desired, segments, colors = _overlay_geometry(tick, template_px)
     no_colors = np.zeros((0, 4))
-    marker = msgs.IMAGE_MARKER_TYPE
-    out: list[tuple[str, str, object]] = [
-        (TOPIC_MARKERS_TRACKED, marker, cdr.image_marker(
-            sec, nanosec, CAMERA_FRAME, MARKER_NAMESPACES[TOPIC_MARKERS_TRACKED], IMAGE_MARKER_POINTS,
-            POINT_SIZE_PX, COLOR_TRACKED, tracked, np.array(tracked_colors).reshape(-1, 4))),
-        (TOPIC_MARKERS_DESIRED, marker, cdr.image_marker(
-            sec, nanosec, CAMERA_FRAME, MARKER_NAMESPACES[TOPIC_MARKERS_DESIRED], IMAGE_MARKER_POINTS,
-            DESIRED_DIAMETER_PX, COLOR_DESIRED, desired, no_colors)),
-        (TOPIC_MARKERS_TEMPLATES, marker, cdr.image_marker(
-            sec, nanosec, CAMERA_FRAME, MARKER_NAMESPACES[TOPIC_MARKERS_TEMPLATES], IMAGE_MARKER_LINE_LIST,
-            LINE_THICKNESS_PX, COLOR_TEMPLATE, segments, no_colors)),
-    ]
-    clear = (0.0, 0.0, 0.0, 0.0)
-    annotations = cdr.image_annotations(
-        sec,
-        nanosec,
-        circles=[(xy, DESIRED_DIAMETER_PX, LINE_THICKNESS_PX, clear, COLOR_DESIRED) for xy in desired],
-        points=[
-            (ANNOTATION_POINTS, tracked, COLOR_TRACKED, np.array(tracked_colors).reshape(-1, 4), COLOR_TRACKED,
-             POINT_SIZE_PX),
-            (ANNOTATION_LINE_LIST, segments, COLOR_TEMPLATE, no_colors, clear, LINE_THICKNESS_PX),
-        ],
+    # the three markers' points as geometry_msgs/Point (z = 0), in one array
+    n_tracked, n_desired = len(tracked), len(desired)
+    xyz = np.zeros((n_tracked + n_desired + len(segments), 3))
+    xyz[:, :2] = np.concatenate((tracked, desired, segments))
+    markers = (
+        (TOPIC_MARKERS_TRACKED, IMAGE_MARKER_POINTS, POINT_SIZE_PX, COLOR_TRACKED, xyz[:n_tracked], colors),
+        (TOPIC_MARKERS_DESIRED, IMAGE_MARKER_POINTS, DESIRED_DIAMETER_PX, COLOR_DESIRED,
+         xyz[n_tracked : n_tracked + n_desired], no_colors),
+        (TOPIC_MARKERS_TEMPLATES, IMAGE_MARKER_LINE_LIST, LINE_THICKNESS_PX, COLOR_TEMPLATE,
+         xyz[n_tracked + n_desired :], no_colors),
     )
-    out.append((TOPIC_ANNOTATIONS, msgs.FOXGLOVE_IMAGE_ANNOTATIONS_TYPE, annotations))
+    stamp_ns = tick.stamp_ns
+    out = [
+        Serialized(
+            topic, msgs.IMAGE_MARKER_TYPE,
+            wire.image_marker(
+                dialect, header, CAMERA_FRAME, MARKER_NAMESPACES[topic], kind, scale, color, points, point_colors
+            ),
+            stamp_ns,
+        )
+        for topic, kind, scale, color, points, point_colors in markers
+    ]
+    annotations = wire.image_annotations(
+        dialect, stamp, _DESIRED_CIRCLES, desired,
+        ((_TRACKED_POINTS, tracked, colors), (_TEMPLATE_LINES, segments, no_colors)),
+    )
+    out.append(Serialized(TOPIC_ANNOTATIONS, msgs.FOXGLOVE_IMAGE_ANNOTATIONS_TYPE, annotations, stamp_ns))
     return out
 
 
@@ -515,7 +598,8 @@ def overlay_messages(
     the one foxglove ImageAnnotations holding all three, in overlay coordinates (corner
     origin, see the module docstring). Lost templates' points are drawn in ``COLOR_LOST``."""
     types = store.types
-    tracked, desired, segments, tracked_colors = _overlay_geometry(tick, template_px)
+    tracked, desired, segments, colors = _overlay_geometry(tick, template_px)
+    tracked_colors = [tuple(c) for c in colors.tolist()]
 
     rgba = types[msgs.COLOR_RGBA_TYPE]
     point = types[msgs.POINT_TYPE]
@@ -598,18 +682,7 @@ def servo_step_message(tick: Tick, store: Typestore, seq: int | None = None) -> 
     """The avs_msgs/msg/ServoStep message object of ``tick.servo`` (see :func:`tick_messages`)."""
     types = store.types
     servo = tick.servo
-    n_joints = len(tick.controlled_joints)
-    J_a_hat = np.asarray(servo.J_a_hat, dtype=np.float64)
-    J_x_hat = np.asarray(servo.J_x_hat, dtype=np.float64)
-    for name, value in (("affine", servo.affine), ("affine_desired", servo.affine_desired)):
-        if np.size(value) != _AFFINE_SIZE:
-            raise LogError(f"servo.{name} must have 4 elements, got {np.size(value)}")
-    for name, matrix in (("J_a_hat", J_a_hat), ("J_x_hat", J_x_hat)):
-        if matrix.ndim != 2 or matrix.shape[1] != n_joints:
-            raise LogError(
-                f"servo.{name} must be 2-D with {n_joints} columns (controlled joints),"
-                f" got shape {matrix.shape}"
-            )
+    J_a_hat, J_x_hat = _checked_jacobians(tick)
     step_msg = types[msgs.SERVO_STEP_TYPE](
         header=_header(store, tick.stamp_ns, CAMERA_FRAME, seq),
         step=servo.step,

@@ -2,7 +2,8 @@
 
 Same topics and stamps as the other sinks, but ROS 1 messages: the Noetic definitions (Header
 has ``seq``, here the tick index), ROS 1 serialization and canonical md5sums, from
-:func:`~avs_cli.logio.convert.ros1_typestore`. Written with rosbags' rosbag1 writer, with one
+:func:`~avs_cli.logio.convert.ros1_typestore` (a tick's messages serialised by
+:mod:`~avs_cli.logio.wire`, the same bytes as the type store's). Written with rosbags' rosbag1 writer, with one
 fix: rosbags compresses lz4 chunks with ``lz4.frame``'s defaults (linked blocks, the content
 size stored, no content checksum), and ROS 1's ``roslz4`` decoder refuses all three, so
 ``rosbag play`` fails on such a bag. :func:`roslz4_compress` writes the frame roslz4 reads.
@@ -15,7 +16,6 @@ when the sink closes: a killed run leaves a bag that needs ``rosbag reindex``.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Final
 
 import lz4.frame
@@ -23,7 +23,7 @@ from rosbags.interfaces import Connection
 from rosbags.rosbag1 import Writer
 
 from avs_cli.core.records import ServoStep
-from avs_cli.logio import msgs
+from avs_cli.logio import msgs, wire
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.convert import (
     ONCE_TOPICS,
@@ -31,8 +31,8 @@ from avs_cli.logio.convert import (
     Serialized,
     ros1_typestore,
     scene_messages,
-    servo_step_message,
-    tick_messages,
+    serialize_step,
+    serialize_tick,
 )
 from avs_cli.logio.records import Tick
 from avs_cli.logio.sink import SinkBase
@@ -74,11 +74,7 @@ class Rosbag1Sink(SinkBase):
         return writer
 
     def _tick_messages(self, tick: Tick) -> list[Serialized]:
-        store = ros1_typestore()
-        return [
-            Serialized(topic, msgtype, store.serialize_ros1(message, msgtype), tick.stamp_ns)
-            for topic, msgtype, message in tick_messages(tick, store, seq=self._seq, scene=self._scene)
-        ]
+        return serialize_tick(tick, self._scene, wire.ROS1, seq=self._seq)
 
     def _scene_messages(self, stamp_ns: int) -> list[Serialized]:
         if self._scene is None:
@@ -91,10 +87,7 @@ class Rosbag1Sink(SinkBase):
 
     def _step_message(self, topic: str, tick: Tick, step: ServoStep) -> Serialized:
         """The header's ``seq`` is that of the last tick written (the tick the step belongs to)."""
-        store = ros1_typestore()
-        message = servo_step_message(replace(tick, servo=step), store, seq=max(self._seq - 1, 0))
-        data = store.serialize_ros1(message, msgs.SERVO_STEP_TYPE)
-        return Serialized(topic, msgs.SERVO_STEP_TYPE, data, tick.stamp_ns)
+        return serialize_step(topic, tick, step, wire.ROS1, seq=max(self._seq - 1, 0))
 
     def _scenario_message(self, stamp_ns: int) -> Serialized:
         store = ros1_typestore()

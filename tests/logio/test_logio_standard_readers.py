@@ -163,23 +163,3 @@ def test_joint_states_hold_all_joints_without_effort(log) -> None:
     np.testing.assert_array_equal(joints.position, ticks[0].joints.position_rad)
     np.testing.assert_array_equal(joints.velocity, ticks[0].joints.velocity_rad_s)
     assert len(joints.effort) == 0
-
-
-def test_the_viewer_messages_fast_cdr_equals_the_type_stores_bytes(make_tick) -> None:
-    from logio_factories import synthetic_scene
-
-    from avs_cli.logio.convert import FrameTransform, tick_messages, typestore
-
-    store = typestore()
-    for k in range(3):
-        tick = make_tick(k)
-        links = tuple(FrameTransform(f"l{i}", f"l{i + 1}", tick.w_T_c) for i in range(3))
-        tick = type(tick)(**{**tick.__dict__, "transforms": links})
-        scene = synthetic_scene(tick.image.shape)
-        fast = tick_messages(tick, store, scene=scene, viewer_cdr=True)
-        slow = tick_messages(tick, store, scene=scene)
-        assert [t for t, _, _ in fast] == [t for t, _, _ in slow]
-        for (topic, msgtype, data), (_, _, message) in zip(fast, slow, strict=True):
-            expected = store.serialize_cdr(message, msgtype)
-            got = data if isinstance(data, bytes) else store.serialize_cdr(data, msgtype)
-            assert got == expected, topic
