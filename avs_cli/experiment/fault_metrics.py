@@ -38,13 +38,15 @@ def _first(mask: np.ndarray) -> int | None:
 
 
 def _back_from(within: np.ndarray, start: int, settle: int) -> int | None:
-    """First tick i >= start from which ``within`` holds for ``settle`` ticks or to the end."""
+    """First tick i >= start from which ``within`` holds for ``settle`` ticks (None when no
+    such run of ticks begins before the end: a view within the tolerances for less than the
+    settle window when the run ends is not back, as ``back_at_end`` says too)."""
     i = start
     for b in np.flatnonzero(~within[start:]) + start:
         if b - i >= settle:
             return i
         i = int(b) + 1
-    return i if i < within.size else None
+    return i if within.size - i >= settle else None
 
 
 def fault_summary(trace: Trace, scenario: Scenario, outcome: str) -> dict:

@@ -14,6 +14,7 @@ seeds), the detection delay and the time until the view is back after the fault.
 from __future__ import annotations
 
 import json
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -133,11 +134,17 @@ def figures(cells: list[Cell], out_dir: Path) -> list[str]:
     return ["verdicts.png", "peaks.png"]
 
 
+def strength_order(label: str) -> tuple[float, str]:
+    """Strengths in the order of their first number (``5px`` before ``15px``), then by name."""
+    found = re.search(r"\d+(?:\.\d+)?", label)
+    return (float(found.group()) if found else float("inf"), label)
+
+
 def write_page(batch: Path, out_dir: Path, root: Path = Path("."), note: str = "") -> Path:
     """results/faults/README.md from the batch folder ``batch``."""
     from avs_cli.experiment.fingerprint import footer, stamp
 
-    cells = sorted(cells_from_batch(batch), key=lambda c: (c.kind, c.label))
+    cells = sorted(cells_from_batch(batch), key=lambda c: (c.kind, strength_order(c.label)))
     out_dir.mkdir(parents=True, exist_ok=True)
     names = figures(cells, out_dir)
     index = json.loads((batch / "index.json").read_text())
