@@ -33,8 +33,19 @@ def test_the_nightly_batch_plans_and_leaves_the_study_to_its_own_workflow(monkey
     excludes = [batch[i + 1] for i, a in enumerate(batch) if a in ("--exclude", "-x")]
     nightly = plan(targets, excludes)
     assert not any("study" in Path(r.source).parts for r in nightly.runs)
-    assert len(nightly.runs) < 150  # the nightly job's 180 minutes hold it on a 2-core runner
-    assert len(plan(targets).runs) - len(nightly.runs) >= 300  # what the weekly study runs instead
+    # the nightly job's 180 minutes hold it: at most 200 paper runs' work (one is ~13 s of one core)
+    assert paper_runs(nightly.runs) < 200
+    assert paper_runs(plan(targets).runs) - paper_runs(nightly.runs) > 300  # the weekly study's
+
+
+def paper_runs(runs) -> float:
+    """A plan's work in paper runs (84 s at 512x512): simulated time, and pixels for most of a tick."""
+    total = 0.0
+    for r in runs:
+        camera = r.scenario.get("camera", {})
+        pixels = camera.get("width_px", 512) * camera.get("height_px", 512)
+        total += float(r.scenario.get("duration_s", 84.0)) / 84.0 * (0.3 + 0.7 * pixels / 512**2)
+    return total
 
 
 def test_the_weekly_study_runs_every_section_and_writes_the_page_from_them():
