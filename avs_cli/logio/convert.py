@@ -522,10 +522,14 @@ def _box_corner_offsets(template_px: int) -> np.ndarray:
     return np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
 
 
-#: The corners each LINE_LIST segment joins: the four edges of a box as point pairs.
-_BOX_EDGES: Final = [0, 1, 1, 2, 2, 3, 3, 0]
-_RGBA_TRACKED: Final = np.array(COLOR_TRACKED)
-_RGBA_LOST: Final = np.array(COLOR_LOST)
+@cache
+def _box_edge_offsets(template_px: int) -> np.ndarray:
+    """(8, 2) offsets of the LINE_LIST points of a box's four edges (corner pairs) from its centre."""
+    return _box_corner_offsets(template_px)[[0, 1, 1, 2, 2, 3, 3, 0]]
+
+
+#: A tracked point's colour, indexed by "the tracker lost it".
+_RGBA_BY_LOST: Final = np.array([COLOR_TRACKED, COLOR_LOST])
 
 
 def _overlay_geometry(
@@ -540,11 +544,10 @@ def _overlay_geometry(
     if lost.size != len(tracked):
         lost = np.zeros(len(tracked), dtype=bool)
     if template_px > 0:  # each corner is the point plus an offset: template_box_corners' numbers
-        edges = _box_corner_offsets(template_px)[_BOX_EDGES]
-        segments = (tracked[:, None, :] + edges[None, :, :]).reshape(-1, 2)
+        segments = (tracked[:, None, :] + _box_edge_offsets(template_px)).reshape(-1, 2)
     else:
         segments = np.zeros((0, 2))
-    tracked_colors = np.where(lost[:, None], _RGBA_LOST, _RGBA_TRACKED)
+    tracked_colors = _RGBA_BY_LOST.take(lost.view(np.uint8), axis=0)
     return tracked, desired, segments, tracked_colors
 
 
