@@ -16,8 +16,10 @@ What each result depends on (written into ``diff.json`` as ``depends_on``):
 
 Outputs in the output folder: a new log in the format of the recorded one (``reprocess.mcap``,
 ``reprocess_rosbag2/`` with the recorded bag's storage, or ``reprocess.bag``) holding every
-recorded tick unchanged (its messages' bytes copied, ``/avs/step`` the recorded step) plus the
-re-run's step at each tick's stamp on ``/reprocess/step`` (:data:`REPROCESS_STEP_TOPIC`; read it
+recorded tick unchanged (its messages' bytes copied, ``/avs/step`` the recorded step; the
+recording's ``/tf_static`` and ``/robot_description`` once, copied likewise, where it has them:
+a log written without a scene, e.g. before these topics existed, gives a re-run log without
+them) plus the re-run's step at each tick's stamp on ``/reprocess/step`` (:data:`REPROCESS_STEP_TOPIC`; read it
 with :func:`avs_cli.logio.reader.read_steps`); its ``/avs/scenario`` is the re-run's resolved
 scenario and, where the format has metadata (MCAP, ROS 2 bag), ``reprocess_of``,
 ``reprocess_mode`` and ``reprocess_overrides`` say what it is. Also ``scenario.yaml`` (the
@@ -402,7 +404,11 @@ def _reprocess_in(
     joints: tuple[str, ...] = ()
     stopped: str | None = None
     n_expected = rec_scenario.n_ticks
-    sink = open_sink(fmt, log_path, metadata, storage) if log_path is not None else None
+    sink = None
+    if log_path is not None:
+        # the recording's /tf_static and /robot_description, bytes unchanged, as a live log has them
+        latched = reader.read_scene_messages(log)
+        sink = open_sink(fmt, log_path, metadata, storage, latched=latched)
     with sink if sink is not None else nullcontext():
         state: ServoState | None = None
         applied_prev: np.ndarray | None = None

@@ -24,6 +24,7 @@ from avs_cli.logio import ros1_recover
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
+    SCENE_TOPICS,
     TICK_TOPICS,
     TOPIC_SCENARIO,
     TOPICS,
@@ -127,6 +128,26 @@ def read_bag_steps(path: Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
         for connection, stamp_ns, data in reader.messages(connections=connections):
             decoded = _deserialize(reader, path, data, topic, connection.msgtype)
             yield stamp_ns, servo_step_from_message(decoded)
+
+
+def read_bag_scene_messages(path: Path) -> tuple[Serialized, ...]:
+    """The bag's first /tf_static and /robot_description messages as the bag holds them; see
+    :func:`avs_cli.logio.reader.read_scene_messages` (a bag's index finds them anywhere)."""
+    found: list[Serialized] = []
+    with open_bag(path) as reader:
+        for topic in sorted(SCENE_TOPICS, key=list(TOPICS).index):  # the order avs writes them
+            connections = [c for c in reader.connections if c.topic == topic]
+            for connection in connections:
+                if connection.msgtype != TOPICS[topic]:
+                    raise LogError(
+                        f"{path}: topic {topic} has type {connection.msgtype!r}, expected {TOPICS[topic]}"
+                    )
+            if not connections:
+                continue  # AnyReader.messages reads every topic when given none
+            for connection, stamp_ns, data in reader.messages(connections=connections):
+                found.append(Serialized(topic, connection.msgtype, bytes(data), stamp_ns))
+                break
+    return tuple(found)
 
 
 def read_bag_scenario_yaml(path: Path) -> str:

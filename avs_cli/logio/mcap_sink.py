@@ -16,7 +16,7 @@ finished copy).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import IO, Final, Literal
 
@@ -124,8 +124,9 @@ class McapSink(SinkBase):
     record ``"avs"`` and its YAML as the first message on ``/avs/scenario``, stamped with the
     first tick's stamp (the run's start in simulated time; 0 if no tick is ever written).
     Every message's log time = publish time = header stamp = ``tick.stamp_ns``; its MCAP
-    sequence number is the tick's index. ``scene``: see :class:`SinkBase`. ``chunk_size_bytes`` (uncompressed) and
-    ``compression`` (``zstd`` at level 1, ``lz4`` or ``none``) are the library's options.
+    sequence number is the tick's index. ``scene``, ``latched``: see :class:`SinkBase`.
+    ``chunk_size_bytes`` (uncompressed) and ``compression`` (``zstd`` at level 1, ``lz4`` or
+    ``none``) are the library's options.
     """
 
     KIND = "MCAP"
@@ -138,12 +139,13 @@ class McapSink(SinkBase):
         chunk_size_bytes: int = CHUNK_SIZE_BYTES,
         compression: Compression = "zstd",
         scene: Scene | None = None,
+        latched: Sequence[Serialized] = (),
     ) -> None:
         if compression not in COMPRESSIONS:
             raise LogError(f"unknown MCAP compression {compression!r}; expected one of {', '.join(COMPRESSIONS)}")
         if chunk_size_bytes <= 0:
             raise LogError(f"MCAP chunk size must be positive, got {chunk_size_bytes} bytes")
-        super().__init__(path, metadata, scene=scene)
+        super().__init__(path, metadata, scene=scene, latched=latched)
         self._chunk_size = chunk_size_bytes
         self._compression: Compression = compression
         self._schema_ids: dict[str, int] = {}

@@ -48,6 +48,7 @@ from avs_cli.logio import bag_reader, ros1_recover
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
+    SCENE_TOPICS,
     TICK_TOPICS,
     TOPIC_SCENARIO,
     TOPICS,
@@ -597,6 +598,35 @@ def read_metadata(path: str | Path) -> dict[str, str]:
             if isinstance(record, Metadata) and record.name == METADATA_NAME:
                 return dict(record.metadata)
     raise LogError(f"{path} has no {METADATA_NAME!r} metadata record: not an avs log")
+
+
+def read_scene_messages(path: str | Path) -> tuple[Serialized, ...]:
+    """The log's once-per-log scene messages (/tf_static, /robot_description; the first of
+    each), their bytes and log times exactly as the file holds them, in file order: what a
+    sink given them as ``latched`` copies into a new log of the same serialization.
+
+    A live log writes them at its first stamp, before the first tick; an MCAP log is read only
+    that far (a scene message stamped later is not looked for). A log without them gives ().
+    LogError if one of the topics has another type.
+    """
+    if _is_bag(path):
+        return bag_reader.read_bag_scene_messages(Path(path))
+    found: dict[str, Serialized] = {}
+    first_ns: int | None = None
+    with _RecordScan(_mcap_file(path)) as scan:
+        for channel, schema_name, message in scan.messages():
+            first_ns = message.log_time if first_ns is None else first_ns
+            if message.log_time > first_ns or len(found) == len(SCENE_TOPICS):
+                break
+            topic = channel.topic
+            if topic not in SCENE_TOPICS or topic in found:
+                continue
+            if schema_name != TOPICS[topic]:
+                raise LogError(
+                    f"{scan.path}: topic {topic} has type {schema_name!r}, expected {TOPICS[topic]}"
+                )
+            found[topic] = Serialized(topic, schema_name, bytes(message.data), message.log_time)
+    return tuple(found.values())
 
 
 def read_scenario_yaml(path: str | Path) -> str:

@@ -76,7 +76,7 @@ class Rosbag1Sink(SinkBase):
     def _tick_messages(self, tick: Tick) -> list[Serialized]:
         return serialize_tick(tick, self._scene, wire.ROS1, seq=self._seq)
 
-    def _scene_messages(self, stamp_ns: int) -> list[Serialized]:
+    def _serialize_scene(self, stamp_ns: int) -> list[Serialized]:
         if self._scene is None:
             return []
         store = ros1_typestore()

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Final, Literal
 
@@ -42,6 +42,7 @@ from avs_cli.errors import LogError
 from avs_cli.logio import msgs
 from avs_cli.logio.convert import (
     ONCE_TOPICS,
+    Serialized,
     typestore,
 )
 from avs_cli.logio.mcap_sink import DEFAULT_ZSTD_LEVEL
@@ -138,10 +139,11 @@ class Rosbag2Sink(SinkBase):
         metadata: Mapping[str, str],
         storage: Storage = "mcap",
         scene: Scene | None = None,
+        latched: Sequence[Serialized] = (),
     ) -> None:
         if storage not in STORAGE_PLUGINS:
             raise LogError(f"unknown rosbag2 storage {storage!r}; expected mcap or sqlite3")
-        super().__init__(path, metadata, scene=scene)
+        super().__init__(path, metadata, scene=scene, latched=latched)
         self._storage: Storage = storage
 
     def _open_writer(self, metadata: dict[str, str]) -> Writer:

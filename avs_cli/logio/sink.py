@@ -3,7 +3,7 @@ the lifecycle all three sinks share."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Final, Protocol
@@ -69,7 +69,11 @@ class SinkBase:
     ``__exit__`` always finishes the log and never masks the error that ended the ``with``
     block. The scenario goes out once, before the first message, at that message's stamp,
     and with it the ``scene`` (if given: /tf_static, /robot_description; CameraInfo beside
-    every image and template boxes in the overlays).
+    every image and template boxes in the overlays). ``latched``: /tf_static and
+    /robot_description messages read from another log of this serialization
+    (:func:`~avs_cli.logio.reader.read_scene_messages`), written after the scenario with their
+    bytes and stamps unchanged, in place of the scene's for their topics (how a re-run's log
+    carries its recording's).
     Subclasses provide :meth:`_open_writer` and :meth:`_new_connection`; messages are CDR unless a
     subclass overrides :meth:`_scenario_message`, :meth:`_tick_messages`, :meth:`_step_message`.
     """
@@ -77,11 +81,22 @@ class SinkBase:
     KIND: str = "log"
 
     def __init__(
-        self, path: str | Path, metadata: Mapping[str, str], scene: Scene | None = None
+        self,
+        path: str | Path,
+        metadata: Mapping[str, str],
+        scene: Scene | None = None,
+        latched: Sequence[Serialized] = (),
     ) -> None:
+        for message in latched:
+            if message.topic not in SCENE_TOPICS or message.msgtype != TOPICS[message.topic]:
+                raise LogError(
+                    f"{path}: a latched message must be one of {', '.join(sorted(SCENE_TOPICS))}"
+                    f" with its type, got {message.topic} ({message.msgtype})"
+                )
         self._path = Path(path)
         self._metadata = dict(metadata)
         self._scene = scene
+        self._latched = {message.topic: message for message in latched}
         self._writer = None
         self._connections: dict = {}
         self._scenario_written = False
@@ -109,18 +124,23 @@ class SinkBase:
         return serialize_scenario(self._metadata[SCENARIO_YAML_KEY], stamp_ns)
 
     def _scene_topics(self) -> frozenset[str]:
-        """The topics of SCENE_TOPICS this sink writes (those its Scene has data for)."""
+        """The topics of SCENE_TOPICS this sink writes (those its Scene has data for, and the
+        latched messages')."""
         scene = self._scene
-        if scene is None:
-            return frozenset()
         present = {
-            TOPIC_TF_STATIC: bool(scene.static_transforms),
-            TOPIC_ROBOT_DESCRIPTION: bool(scene.robot_description),
+            TOPIC_TF_STATIC: scene is not None and bool(scene.static_transforms),
+            TOPIC_ROBOT_DESCRIPTION: scene is not None and bool(scene.robot_description),
         }
-        return frozenset(topic for topic, there in present.items() if there)
+        return frozenset(topic for topic, there in present.items() if there) | self._latched.keys()
+
+    def _serialize_scene(self, stamp_ns: int) -> list[Serialized]:
+        """The scene's own once-per-log messages, in this sink's serialization."""
+        return serialize_scene(self._scene, stamp_ns) if self._scene is not None else []
 
     def _scene_messages(self, stamp_ns: int) -> list[Serialized]:
-        return serialize_scene(self._scene, stamp_ns) if self._scene is not None else []
+        own = {m.topic: m for m in self._serialize_scene(stamp_ns) if m.topic not in self._latched}
+        messages = {**own, **self._latched}
+        return [messages[topic] for topic in ONCE_TOPICS if topic in messages]
 
     def _tick_messages(self, tick: Tick) -> list[Serialized]:
         return serialize_tick(tick, self._scene)

@@ -6,11 +6,12 @@ every sink takes the same Ticks and writes the same topics, stamps and messages.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Final, Literal
 
 from avs_cli.errors import LogError
+from avs_cli.logio.convert import Serialized
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.records import Scene
 from avs_cli.logio.rosbag1_sink import Rosbag1Sink
@@ -19,11 +20,18 @@ from avs_cli.logio.sink import LogSink
 
 LogFormat = Literal["mcap", "rosbag2", "rosbag1"]
 
-#: Format → a factory (path, metadata, rosbag2 storage, scene) → sink.
-SINKS: Final[dict[str, Callable[[Path, Mapping[str, str], Storage, Scene | None], LogSink]]] = {
-    "mcap": lambda path, metadata, storage, scene: McapSink(path, metadata, scene=scene),
-    "rosbag2": lambda path, metadata, storage, scene: Rosbag2Sink(path, metadata, storage, scene),
-    "rosbag1": lambda path, metadata, storage, scene: Rosbag1Sink(path, metadata, scene=scene),
+_Factory = Callable[[Path, Mapping[str, str], Storage, Scene | None, Sequence[Serialized]], LogSink]
+#: Format → a factory (path, metadata, rosbag2 storage, scene, latched) → sink.
+SINKS: Final[dict[str, _Factory]] = {
+    "mcap": lambda path, metadata, storage, scene, latched: McapSink(
+        path, metadata, scene=scene, latched=latched
+    ),
+    "rosbag2": lambda path, metadata, storage, scene, latched: Rosbag2Sink(
+        path, metadata, storage, scene, latched
+    ),
+    "rosbag1": lambda path, metadata, storage, scene, latched: Rosbag1Sink(
+        path, metadata, scene=scene, latched=latched
+    ),
 }
 #: Format → the log's name inside a run's output folder (rosbag2: a directory).
 LOG_NAMES: Final[dict[str, str]] = {
@@ -46,9 +54,12 @@ def open_sink(
     metadata: Mapping[str, str],
     storage: Storage = "mcap",
     scene: Scene | None = None,
+    latched: Sequence[Serialized] = (),
 ) -> LogSink:
     """The (not yet entered) sink writing ``fmt`` to ``path``; ``scene``: what the log
-    carries for viewers (see :class:`~avs_cli.logio.records.Scene`)."""
+    carries for viewers (see :class:`~avs_cli.logio.records.Scene`); ``latched``: /tf_static
+    and /robot_description copied from another log of the format (see
+    :class:`~avs_cli.logio.sink.SinkBase`)."""
     if fmt not in SINKS:
         raise LogError(f"unknown log format {fmt!r}; expected one of {', '.join(SINKS)}")
-    return SINKS[fmt](Path(path), metadata, storage, scene)
+    return SINKS[fmt](Path(path), metadata, storage, scene, latched)

@@ -20,9 +20,12 @@ from avs_cli.logio.reader import (
     log_format,
     read_metadata,
     read_recorded_ticks,
+    read_scene_messages,
     read_steps,
     read_ticks,
+    summarize,
 )
+from avs_cli.logio.records import FrameTransform, Scene
 from avs_cli.logio.sinks import open_sink
 
 FAST_K_A = "controller.K_a=[0.3, 0.3, 0.8, 1.5]"
@@ -198,3 +201,60 @@ def test_a_rerun_log_cannot_be_rerun_as_if_it_were_recorded(fmt, tiny_eq14_in, t
     result = reprocess(tiny_eq14_in(fmt), [FAST_K_A], out_dir=tmp_path / "rp", figure=False)
     with pytest.raises(LogError, match="open-loop re-run"):
         reprocess(result.log_path, out_dir=tmp_path / "again")
+
+
+def scene_bytes(path):
+    """topic → (log time, bytes) of the log's /tf_static and /robot_description messages."""
+    return {m.topic: (m.stamp_ns, bytes(m.data)) for m in read_scene_messages(path)}
+
+
+@pytest.fixture(scope="module")
+def tiny_eq14_with_scene_in(tiny_logs, tmp_path_factory):
+    """format → the tiny eq14 run's log in that format with a scene (the live MCAP log as it is)."""
+    made = {"mcap": tiny_logs("eq14")}
+    scene = Scene(
+        static_transforms=(FrameTransform("world", "base_link", np.diag([1.0, -1.0, -1.0, 1.0])),),
+        robot_description='<robot name="pa10"><link name="base_link"/></robot>',
+    )
+
+    def make(fmt: str) -> Path:
+        if fmt not in made:
+            path = tmp_path_factory.mktemp(f"tiny-scene-{fmt}") / {"rosbag2": "log_rosbag2", "rosbag1": "log.bag"}[fmt]
+            with open_sink(fmt, path, read_metadata(made["mcap"]), scene=scene) as sink:
+                for tick in read_ticks(made["mcap"]):
+                    sink.write(tick)
+            made[fmt] = path
+        return made[fmt]
+
+    return make
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "rosbag2", "rosbag1"])
+def test_the_rerun_log_carries_the_recordings_tf_static_and_robot_description_byte_for_byte(
+    fmt, tiny_eq14_with_scene_in, tmp_path
+):
+    log = tiny_eq14_with_scene_in(fmt)
+    recorded = scene_bytes(log)
+    assert set(recorded) == {"/tf_static", "/robot_description"}
+    result = reprocess(log, [FAST_K_A], out_dir=tmp_path / "rp", figure=False)
+    assert scene_bytes(result.log_path) == recorded
+    summary = summarize(result.log_path)
+    assert summary.count("/tf_static") == summary.count("/robot_description") == 1
+    assert summary.count("/avs/scenario") == 1
+
+
+def test_the_live_logs_urdf_reaches_the_rerun_log(tiny_logs, tmp_path):
+    result = reprocess(tiny_logs("eq14"), out_dir=tmp_path / "rp", figure=False)
+    with open(result.log_path, "rb") as f:
+        reader = make_reader(f)
+        urdf = [m for _, channel, m in reader.iter_messages() if channel.topic == "/robot_description"]
+    assert len(urdf) == 1 and b"<robot" in urdf[0].data and b"PA10" in urdf[0].data.upper()
+
+
+def test_a_recording_without_a_scene_gives_a_rerun_log_without_one(tiny_eq14_in, tmp_path):
+    log = tiny_eq14_in("rosbag1")  # written without a scene
+    assert read_scene_messages(log) == ()
+    result = reprocess(log, out_dir=tmp_path / "rp", figure=False)
+    assert result.identical
+    summary = summarize(result.log_path)
+    assert summary.count("/tf_static") == summary.count("/robot_description") == 0
