@@ -10,25 +10,36 @@ never inside the servo pipeline, which only sees the consequences. Per tick k, a
 3. the transport: the frame goes into a short buffer; latency delivers the one ``frames``
    ticks old, a dropped frame repeats the previously delivered one.
 
-Randomness (noise, drops) comes from the injector's own Generator, seeded from the scenario
+Randomness (noise, drops) comes from the injector's own Generators, seeded from the scenario
 seed and a fixed stream key, so that a scenario without faults draws exactly what it drew
 before. Each fault is active for start_s <= t < end_s. :class:`FaultInjector` reports what it
 did at each tick as a :class:`Injected` (the log's ``/faults/active``).
+
+Pixel noise comes from a bank (:class:`NoiseBank`): an image-sized random draw every tick
+costs more than the 10 % of the tick the fault layer may take, so each noise fault draws
+``NOISE_BANK_FRAMES`` images' worth of independent samples once, at its first tick, and every
+tick reads them through a fresh random view (a stride and an offset). What that preserves and
+what it does not is stated in :class:`NoiseBank`.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal, NamedTuple, Protocol
 
 import cv2
 import numpy as np
 
 #: second entropy word of the fault stream's seed: [scenario seed, FAULT_STREAM]
 FAULT_STREAM = 0xFA017
+#: a noise fault's own stream: [scenario seed, FAULT_STREAM, NOISE_STREAM, its index in faults:]
+NOISE_STREAM = 0x401
+#: images' worth of samples in a noise fault's bank (4 MB at 512 x 512; drawn once per run)
+NOISE_BANK_FRAMES = 8
 
 
 @dataclass(frozen=True)
@@ -85,15 +96,50 @@ class Blur:
 
     def kernel(self) -> np.ndarray:
         """A normalised line kernel of ``length_px`` at ``angle_deg``."""
-        size = self.length_px if self.length_px % 2 else self.length_px + 1
-        k = np.zeros((size, size), np.float32)
-        c = (size - 1) / 2.0
-        a = math.radians(self.angle_deg)
-        half = (self.length_px - 1) / 2.0
-        p0 = (int(round(c - half * math.cos(a))), int(round(c + half * math.sin(a))))
-        p1 = (int(round(c + half * math.cos(a))), int(round(c - half * math.sin(a))))
-        cv2.line(k, p0, p1, 1.0, 1)
-        return k / k.sum()
+        return _line_filter(self.length_px, self.angle_deg).kernel.copy()
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        """``image`` filtered with :meth:`kernel` (correlation, borders replicated), uint8.
+
+        Only the kernel's bounding box is filtered with (the same sums: the rest is zero, and
+        a kernel of 11 x 11 or more would switch :func:`cv2.filter2D` to its DFT, ~4 ms at
+        512 x 512). The taps are equal, so when they are one row or one column (angles near
+        0 or 90 deg) the sum is a box filter, whose cost does not grow with the length; it
+        equals filtering with the kernel up to the rounding of a sum that falls on a half
+        (1 grey level at most).
+        """
+        line = _line_filter(self.length_px, self.angle_deg)
+        if line.box:
+            ksize = (line.taps.shape[1], line.taps.shape[0])
+            return cv2.boxFilter(image, -1, ksize, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
+        return cv2.filter2D(image, -1, line.taps, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
+
+
+class _LineFilter(NamedTuple):
+    kernel: np.ndarray  # (size, size) float32, anchored at its centre
+    taps: np.ndarray  # its bounding box
+    anchor: tuple[int, int]  # (x, y) of the kernel's centre in ``taps``
+    box: bool  # one row or one column of taps
+
+
+@functools.lru_cache(maxsize=64)
+def _line_filter(length_px: int, angle_deg: float) -> _LineFilter:
+    """The blur's kernel, made once per length and angle, and how to filter with it."""
+    size = length_px if length_px % 2 else length_px + 1
+    k = np.zeros((size, size), np.float32)
+    c = (size - 1) / 2.0
+    a = math.radians(angle_deg)
+    half = (length_px - 1) / 2.0
+    p0 = (int(round(c - half * math.cos(a))), int(round(c + half * math.sin(a))))
+    p1 = (int(round(c + half * math.cos(a))), int(round(c - half * math.sin(a))))
+    cv2.line(k, p0, p1, 1.0, 1)
+    k /= k.sum()
+    k.setflags(write=False)
+    rows, cols = np.nonzero(k)
+    taps = k[rows.min():rows.max() + 1, cols.min():cols.max() + 1]
+    centre = size // 2
+    return _LineFilter(k, taps, (centre - int(cols.min()), centre - int(rows.min())),
+                       min(taps.shape) == 1 and bool(np.all(taps > 0)))
 
 
 @dataclass(frozen=True)
@@ -142,6 +188,59 @@ def bump_transform(translation_m, rotation_deg) -> np.ndarray:
     return T
 
 
+class NoiseBank:
+    """A noise fault's samples, drawn once, and a fresh view of them per tick.
+
+    At the first tick, ``frames`` x H x W independent samples of the fault's per-pixel noise
+    (gaussian: round(std·z), z ~ N(0, 1); salt_pepper: +255 with probability rate/2, -255 with
+    rate/2, else 0) are drawn from the fault's own Generator and kept as one flat stream of
+    L = frames·H·W, split into its positive and negative parts (uint8). At every tick the same
+    Generator picks a stride p in [W, 2W) and an offset o in [0, L - (H - 1)·p - W]: pixel
+    (i, j) gets sample o + i·p + j (a strided view: nothing is copied), and
+    I' = sat(sat(I + n⁺) - n⁻), which is sat(I + n) exactly, since one of the parts is zero.
+
+    Preserved: each pixel's value at a tick is one bank sample, so its marginal is exactly the
+    noise's (a rounded gaussian of ``std``; salt or pepper at ``rate``); within a frame every
+    pixel has its own sample (p >= W: rows never overlap), so pixels are independent; the same
+    pixel at two ticks gets the same sample only if o + i·p repeats (about 1 in 10^6 at
+    512 x 512), so its values over time are uncorrelated. Not preserved: independence between
+    ticks as wholes. Every tick reads the same L samples, so a row's samples at one tick lie,
+    with probability about p/(frames·W) (1/8 to 1/4), partly in some row of another tick,
+    shifted along it. A whole frame is a rigidly shifted copy of another (by at most d px)
+    only when the two ticks draw the same stride and one of (2d + 1)² offsets: at 512 x 512
+    and d = 3, about 7e-8 per pair of ticks, so a template match is not pulled by its own
+    noise coming back. Same seed, same images.
+    """
+
+    def __init__(self, fault: Noise, rng: np.random.Generator, shape: tuple[int, ...], frames: int) -> None:
+        self.shape = shape
+        height, width = shape
+        self._count = frames * height * width
+        if fault.model == "gaussian":
+            noise = rng.standard_normal(self._count, dtype=np.float32)
+            noise *= np.float32(fault.std)
+            np.rint(noise, out=noise)
+            np.clip(noise, -255.0, 255.0, out=noise)
+        else:
+            draw = rng.random(self._count, dtype=np.float32)
+            noise = np.where(draw < fault.rate / 2, -255.0, np.where(draw < fault.rate, 255.0, 0.0))
+        self._plus = np.maximum(noise, 0.0).astype(np.uint8)
+        self._minus = np.maximum(-noise, 0.0).astype(np.uint8)
+        self._rng = rng
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        """``image`` (uint8, the bank's shape) with this tick's view of the noise."""
+        height, width = self.shape
+        stride = int(self._rng.integers(width, 2 * width))
+        offset = int(self._rng.integers(self._count - (height - 1) * stride - width + 1))
+        # the view's last sample is offset + (H - 1)·stride + W - 1 <= L - 1: inside the stream
+        view = {"shape": (height, width), "strides": (stride, 1), "writeable": False}
+        plus = np.lib.stride_tricks.as_strided(self._plus[offset:], **view)
+        minus = np.lib.stride_tricks.as_strided(self._minus[offset:], **view)
+        out = cv2.add(image, plus)  # uint8 arithmetic saturates at 0 and 255
+        return cv2.subtract(out, minus, dst=out)
+
+
 @dataclass(frozen=True)
 class Injected:
     """What the injector did at one tick (see the module docstring)."""
@@ -174,6 +273,8 @@ class FaultInjector:
         self._frames: deque[tuple[int, np.ndarray]] = deque(maxlen=depth)
         self._delivered: tuple[int, np.ndarray] | None = None
         self._bumped: set[int] = set()
+        self._seed = int(seed)
+        self._banks: dict[int, NoiseBank] = {}
 
     def observe(self, k: int, world: FaultedWorld, render: Callable[[], np.ndarray]) -> tuple[np.ndarray, Injected]:
         """The image the servo gets at tick k, and what was done to it. ``world`` is the open
@@ -205,9 +306,9 @@ class FaultInjector:
                 # saturating (0..255), rounded: what a sensor's clipped response does
                 image = cv2.addWeighted(image, gain, image, 0.0, strength * f.offset)
             elif isinstance(f, Blur):
-                image = cv2.filter2D(image, -1, f.kernel(), borderType=cv2.BORDER_REPLICATE)
+                image = f.apply(image)
             elif isinstance(f, Noise):
-                image = self._noise(image, f)
+                image = self._bank(i, f, image.shape).apply(image)
             if not isinstance(f, (DropFrames, Latency)):
                 active.append(f"{f.kind}[{i}]")
                 level.append(strength)
@@ -246,20 +347,12 @@ class FaultInjector:
             occluded.append(m)
         return image
 
-    def _noise(self, image: np.ndarray, f: Noise) -> np.ndarray:
-        # OpenCV's generator fills the image-sized array (3-4x faster than numpy's), seeded at
-        # every tick from the injector's own stream: the same scenario and seed, the same noise
-        cv2.setRNGSeed(int(self._rng.integers(2**31)))
-        if f.model == "gaussian":
-            noise = np.empty(image.shape, np.float32)
-            cv2.randn(noise, 0.0, f.std)
-            return cv2.add(image, noise, dtype=cv2.CV_8U)  # rounded and saturated to 0..255
-        draw = np.empty(image.shape, np.uint16)
-        cv2.randu(draw, 0, 65536)
-        hit = draw < int(round(f.rate * 65536))
-        image = image.copy()
-        image[hit] = np.where(draw[hit] & 1, 255, 0).astype(np.uint8)  # salt or pepper, evenly
-        return image
+    def _bank(self, i: int, f: Noise, shape: tuple[int, ...]) -> NoiseBank:
+        bank = self._banks.get(i)
+        if bank is None or bank.shape != shape:
+            rng = np.random.default_rng([self._seed, FAULT_STREAM, NOISE_STREAM, i])
+            bank = self._banks[i] = NoiseBank(f, rng, shape, NOISE_BANK_FRAMES)
+        return bank
 
     def _transport(self, k, t, image, active, level) -> tuple[np.ndarray, int, bool]:
         self._frames.append((k, image))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -136,3 +138,101 @@ def test_the_blur_kernel_is_a_normalised_line():
     k = F.Blur(ALWAYS, length_px=7, angle_deg=90.0).kernel()
     assert k.shape == (7, 7) and abs(k.sum() - 1.0) < 1e-6 and np.count_nonzero(k[:, 3]) == 7
     assert cv2.countNonZero(k) == 7
+
+
+# ---- the noise bank (one draw per run, a fresh arrangement per tick) ----------------------
+GREY = 128
+
+
+def bank_frames(fault, ticks, shape=(128, 128), seed=0):
+    """``ticks`` noise fields (float, grey levels) the bank lays on a flat mid-grey image."""
+    bank = F.NoiseBank(fault, np.random.default_rng(seed), shape, F.NOISE_BANK_FRAMES)
+    flat = np.full(shape, GREY, np.uint8)
+    return np.array([bank.apply(flat).astype(float) - GREY for _ in range(ticks)])
+
+
+def correlation(a, b):
+    a, b = a - a.mean(), b - b.mean()
+    return float((a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum()))
+
+
+def test_bank_noise_has_the_rounded_gaussian_marginal_of_its_std():
+    noise = bank_frames(F.Noise(ALWAYS, std=6.0), 30)
+    # the bank holds 8 x 128 x 128 samples: standard errors 0.017 (mean, std), 0.0012 (fraction)
+    assert np.all(noise == np.rint(noise)) and abs(noise.mean()) < 0.06
+    assert abs(noise.std() - np.sqrt(6.0**2 + 1 / 12)) < 0.06  # rounding adds 1/12 to the variance
+    within = float(math.erf(6.5 / 6.0 / math.sqrt(2)))  # P(|round(6 z)| <= 6)
+    assert abs(np.mean(np.abs(noise) <= 6) - within) < 0.005
+
+
+def test_bank_noise_is_uncorrelated_between_neighbouring_pixels_and_between_ticks():
+    noise = bank_frames(F.Noise(ALWAYS, std=6.0), 30)
+    assert abs(correlation(noise[:, :, 1:], noise[:, :, :-1])) < 0.02  # along the rows
+    assert abs(correlation(noise[:, 1:], noise[:, :-1])) < 0.02  # down the columns
+    for lag in (1, 2, 5):
+        assert abs(correlation(noise[lag:], noise[:-lag])) < 0.01, lag  # the same pixel later
+
+
+def test_no_tick_of_bank_noise_is_a_slightly_shifted_copy_of_another():
+    # what would pull a template match: tick j's field ~ tick i's moved by a few pixels
+    noise = bank_frames(F.Noise(ALWAYS, std=6.0), 16, shape=(96, 96))
+    worst = 0.0
+    for i in range(len(noise)):
+        for j in range(i + 1, len(noise)):
+            for dy in range(-3, 4):
+                for dx in range(-3, 4):
+                    a = noise[i][max(0, dy):96 + min(0, dy), max(0, dx):96 + min(0, dx)]
+                    b = noise[j][max(0, -dy):96 + min(0, -dy), max(0, -dx):96 + min(0, -dx)]
+                    worst = max(worst, abs(correlation(a, b)))
+    assert worst < 0.08  # one standard error is 0.0104; a shifted copy would give 1
+
+
+def test_bank_salt_and_pepper_hits_its_rate_half_salt_half_pepper():
+    noise = bank_frames(F.Noise(ALWAYS, model="salt_pepper", rate=0.1), 10)
+    salt, pepper = np.mean(noise == 255 - GREY), np.mean(noise == -GREY)
+    assert abs(salt - 0.05) < 0.004 and abs(pepper - 0.05) < 0.004
+    assert np.mean(noise != 0) == pytest.approx(salt + pepper)
+
+
+def test_bank_noise_saturates_exactly_like_adding_it_and_clipping():
+    def bank():  # two banks of one seed lay the same fields
+        return F.NoiseBank(F.Noise(ALWAYS, std=20.0), np.random.default_rng(1), (64, 64), F.NOISE_BANK_FRAMES)
+
+    noise = bank().apply(np.full((64, 64), 128, np.uint8)).astype(int) - 128  # |n| < 128: unclipped
+    ramp = np.tile(np.linspace(0, 255, 64).astype(np.uint8), (64, 1))
+    out = bank().apply(ramp)
+    assert (out == 0).any() and (out == 255).any()
+    assert np.array_equal(out, np.clip(ramp.astype(int) + noise, 0, 255))
+
+
+def test_an_injectors_noise_is_the_same_for_the_same_seed_tick_after_tick(world):
+    def run(seed):
+        injector = F.FaultInjector((F.Noise(ALWAYS, std=6.0),), seed, PERIOD_S)
+        return [injector.observe(k, world, world.render)[0] for k in range(4)]
+
+    a, b, c = run(3), run(3), run(4)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not any(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
+    assert not np.array_equal(a[0], a[1])  # a new arrangement every tick
+
+
+# ---- the blur's box path -----------------------------------------------------------------
+@pytest.mark.parametrize("angle_deg", [0.0, 90.0, 180.0, -90.0, 270.0, 360.0, 0.5])
+@pytest.mark.parametrize("length_px", [2, 3, 5, 7, 8, 11, 31])
+def test_an_axis_aligned_blur_is_a_box_filter_equal_to_filtering_with_its_kernel(length_px, angle_deg):
+    blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
+    assert F._line_filter(length_px, angle_deg).box  # the box path is taken
+    image = (np.random.default_rng(length_px).random((48, 64)) * 255).astype(np.uint8)
+    reference = cv2.filter2D(image, -1, blur.kernel(), borderType=cv2.BORDER_REPLICATE)
+    # stated tolerance: 1 grey level where the sum falls on a half; none is seen here
+    assert np.max(np.abs(blur.apply(image).astype(int) - reference)) <= 1
+    assert np.mean(blur.apply(image) != reference) < 1e-3
+
+
+@pytest.mark.parametrize("length_px, angle_deg", [(7, 30.0), (7, 45.0), (15, 45.0), (11, -60.0)])
+def test_an_oblique_blur_is_exactly_filtering_with_its_kernel(length_px, angle_deg):
+    blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
+    assert not F._line_filter(length_px, angle_deg).box
+    image = (np.random.default_rng(0).random((48, 64)) * 255).astype(np.uint8)
+    expected = cv2.filter2D(image, -1, blur.kernel(), borderType=cv2.BORDER_REPLICATE)
+    assert np.array_equal(blur.apply(image), expected)
