@@ -3,10 +3,13 @@ back as bytes, the same outcomes as the local processes."""
 
 import dataclasses
 import json
+import os
+import signal
+import threading
 import time
 
 import pytest
-from test_executor import SMALL, small_spec
+from test_executor import SMALL, alive, small_spec
 from testkit import PAPER, one_line_error
 
 pytest.importorskip("distributed", reason="the Dask executor needs the dask extra: pip install -e '.[dask]'")
@@ -91,6 +94,63 @@ def test_avs_compare_runs_on_a_dask_local_cluster(tmp_path):
     assert all(g["verdict"] != "diverged" and g["oscillation_reversals"] is not None for g in doc["gain_sets"])
     assert (tmp_path / "cmp" / "overlay.png").stat().st_size > 0
     assert (tmp_path / "cmp" / "00-K_a_0_=0.03" / "log.mcap").exists()
+
+
+def _kill_the_worker_running(ex: DaskExecutor, run_id: str, stop: threading.Event) -> None:
+    """SIGKILL the worker process that is running ``run_id``'s task, once it runs."""
+    while not stop.is_set():
+        for address, keys in ex._client.processing().items():
+            if any(f"avs-run-{run_id}-" in str(k) for k in keys):
+                pid = ex._client.run(os.getpid, workers=[address])[address]
+                os.kill(pid, signal.SIGKILL)
+                return
+        time.sleep(0.05)
+
+
+def test_a_run_whose_worker_dies_is_crashed_and_the_others_go_on(tmp_path):
+    import dask
+
+    # no retry: the first worker death makes the task a KilledWorker
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), DaskExecutor(n_workers=2) as ex:
+        stop = threading.Event()
+        killer = threading.Thread(target=_kill_the_worker_running, args=(ex, "victim", stop), daemon=True)
+        killer.start()
+        specs = [small_spec("victim", 30.0)] + [small_spec(r, 0.5, figures=False) for r in "ab"]
+        try:
+            outcomes = {o.run_id: o for o in ex.map(specs, tmp_path)}
+        finally:
+            stop.set()
+    victim = outcomes["victim"]
+    assert (victim.status, victim.verdict, victim.summary) == ("crashed", "diverged", None), victim
+    assert "the Dask task failed" in victim.error and not (tmp_path / "victim").exists()
+    assert [outcomes[r].status for r in "ab"] == ["completed"] * 2
+
+
+def test_ctrl_c_during_a_dask_batch_cancels_the_runs_and_stops_the_local_cluster(tmp_path):
+    ex = DaskExecutor(n_workers=2)
+    ex.start()
+    pids = list(ex._client.run(os.getpid).values())
+    assert len(pids) == 2 and all(alive(p) for p in pids)
+
+    def interrupt(run_id):
+        if run_id == "third":
+            raise KeyboardInterrupt
+
+    specs = [small_spec(r, 30.0) for r in ("first", "second", "third")]
+    started = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        for _ in ex.map(specs, tmp_path, on_start=interrupt):
+            pass
+    deadline = time.perf_counter() + 10.0
+    while any(alive(p) for p in pids) and time.perf_counter() < deadline:
+        time.sleep(0.1)
+    assert not any(alive(p) for p in pids), "the LocalCluster's workers outlived Ctrl-C"
+    assert time.perf_counter() - started < 15.0  # not the 30 s runs' time
+    # "third" starts once a first run has ended: that run's folder arrived whole, nothing else did
+    folders = list(tmp_path.iterdir())
+    assert folders and all((f / "summary.json").is_file() for f in folders), folders
+    assert not (tmp_path / "third").exists()
+    ex.close()  # a second close is harmless
 
 
 def test_a_dask_run_past_its_timeout_is_cancelled_and_reported_timeout(cluster, tmp_path):
