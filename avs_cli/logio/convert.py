@@ -43,7 +43,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from functools import cache, lru_cache
-from typing import Any, Final, NamedTuple
+from typing import TYPE_CHECKING, Any, Final, NamedTuple
 
 import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -54,6 +54,9 @@ from avs_cli.errors import LogError
 from avs_cli.geometry import quaternion_from_rotation
 from avs_cli.logio import msgs, wire
 from avs_cli.logio.records import CameraModel, FrameTransform, JointState, Scene, Tick, TruthStep
+
+if TYPE_CHECKING:  # the type stores' message objects (generated dataclasses)
+    from rosbags.typesys.store import Msg
 
 TOPIC_SCENARIO: Final = "/avs/scenario"
 TOPIC_TF_STATIC: Final = "/tf_static"
@@ -122,7 +125,9 @@ DESIRED_DIAMETER_PX: Final = 9.0
 LINE_THICKNESS_PX: Final = 1.0
 #: Our (column, row), pixel centres at integers → overlay coordinates (corner origin).
 PIXEL_CORNER_OFFSET: Final = 0.5
-#: ImageMarker.type and PointsAnnotation.type constants (see the message definitions).
+#: ImageMarker.type, ImageMarker.action and PointsAnnotation.type constants (see the message
+#: definitions; a test checks them against the type store's).
+IMAGE_MARKER_ADD: Final = 0
 IMAGE_MARKER_POINTS: Final = 4
 IMAGE_MARKER_LINE_LIST: Final = 2
 ANNOTATION_POINTS: Final = 1
@@ -193,12 +198,12 @@ def _sec_nanosec(stamp_ns: int) -> tuple[int, int]:
     return sec, nanosec
 
 
-def _time(store: Typestore, stamp_ns: int) -> object:
+def _time(store: Typestore, stamp_ns: int) -> Msg:
     sec, nanosec = _sec_nanosec(stamp_ns)
     return store.types[msgs.TIME_TYPE](sec=sec, nanosec=nanosec)
 
 
-def _header(store: Typestore, stamp_ns: int, frame_id: str, seq: int | None) -> object:
+def _header(store: Typestore, stamp_ns: int, frame_id: str, seq: int | None) -> Msg:
     header_type = store.types[msgs.HEADER_TYPE]
     if seq is None:
         return header_type(stamp=_time(store, stamp_ns), frame_id=frame_id)
@@ -327,11 +332,11 @@ def tf_transforms(tick: Tick) -> list[tuple[str, str, np.ndarray]]:
 
 def scene_messages(
     scene: Scene, store: Typestore, stamp_ns: int, seq: int | None = None
-) -> list[tuple[str, str, object]]:
+) -> list[tuple[str, str, Msg]]:
     """(topic, type, message) of the once-per-log scene topics: /tf_static (if the scene has
     fixed transforms) and /robot_description (if it has a URDF)."""
     types = store.types
-    out: list[tuple[str, str, object]] = []
+    out: list[tuple[str, str, Msg]] = []
     if scene.static_transforms:
         transforms = [
             _transform(
@@ -393,7 +398,7 @@ def tick_messages(
     store: Typestore,
     seq: int | None = None,
     scene: Scene | None = None,
-) -> list[tuple[str, str, object]]:
+) -> list[tuple[str, str, Msg]]:
     """(topic, type, message object) of one tick, in ``TICK_TOPICS`` order: the reference
     :func:`serialize_tick` is tested against (the sinks write that, not these objects).
 
@@ -404,7 +409,7 @@ def tick_messages(
     types = store.types
     stamp = tick.stamp_ns
 
-    def header(frame_id: str) -> object:
+    def header(frame_id: str) -> Msg:
         return _header(store, stamp, frame_id, seq)
     image = _checked_image(tick)
     height, width = image.shape
@@ -447,11 +452,11 @@ def tick_messages(
     )
 
     template_px = scene.template_px if scene is not None else 0
-    out: list[tuple[str, str, object]] = [(TOPIC_IMAGE, msgs.IMAGE_TYPE, image_msg)]
+    out: list[tuple[str, str, Msg]] = [(TOPIC_IMAGE, msgs.IMAGE_TYPE, image_msg)]
     if scene is not None and scene.camera is not None:
         info = camera_info_message(store, header(CAMERA_FRAME), scene.camera, (height, width))
         out.append((TOPIC_CAMERA_INFO, msgs.CAMERA_INFO_TYPE, info))
-    overlays = overlay_messages(tick, store, header(CAMERA_FRAME), template_px)
+    overlays = overlay_messages(tick, store, header(CAMERA_FRAME), _time(store, stamp), template_px)
     out += [
         (TOPIC_JOINT_STATES, msgs.JOINT_STATE_TYPE, joint_msg),
         (TOPIC_TF, msgs.TF_MESSAGE_TYPE, tf_msg),
@@ -464,7 +469,7 @@ def tick_messages(
     return out
 
 
-def fault_state_message(tick: Tick, store: Typestore, seq: int | None = None) -> object:
+def fault_state_message(tick: Tick, store: Typestore, seq: int | None = None) -> Msg:
     """The avs_msgs/msg/FaultState message object of ``tick.faults``."""
     faults = tick.faults
     assert faults is not None
@@ -480,8 +485,8 @@ def fault_state_message(tick: Tick, store: Typestore, seq: int | None = None) ->
 
 
 def camera_info_message(
-    store: Typestore, header: object, camera: CameraModel, shape: tuple[int, int]
-) -> object:
+    store: Typestore, header: Msg, camera: CameraModel, shape: tuple[int, int]
+) -> Msg:
     """sensor_msgs/CameraInfo of the true pinhole ``camera``: no distortion, R = I, P = [K | 0]."""
     height, width = shape
     K = np.asarray(_checked_camera(camera, shape).K, dtype=np.float64)
@@ -595,8 +600,8 @@ def _overlay_wire(
 
 
 def overlay_messages(
-    tick: Tick, store: Typestore, header: object, template_px: int
-) -> list[tuple[str, str, object]]:
+    tick: Tick, store: Typestore, header: Msg, stamp: Msg, template_px: int
+) -> list[tuple[str, str, Msg]]:
     """The three ImageMarker overlays (tracked points, desired points, template boxes) and
     the one foxglove ImageAnnotations holding all three, in overlay coordinates (corner
     origin, see the module docstring). Lost templates' points are drawn in ``COLOR_LOST``."""
@@ -611,13 +616,16 @@ def overlay_messages(
     origin = point(x=0.0, y=0.0, z=0.0)
     no_fill = rgba(0.0, 0.0, 0.0, 0.0)
 
-    def image_marker(topic: str, kind: int, pts: np.ndarray, colors: list, color: tuple, scale: float) -> object:
+    def image_marker(
+        topic: str, kind: int, pts: np.ndarray, colors: list[tuple[float, ...]], color: tuple[float, ...],
+        scale: float,
+    ) -> Msg:
         return marker(
             header=header,
             ns=MARKER_NAMESPACES[topic],
             id=0,
             type=kind,
-            action=marker.ADD,
+            action=IMAGE_MARKER_ADD,
             position=origin,
             scale=scale,
             outline_color=rgba(*color),
@@ -628,16 +636,15 @@ def overlay_messages(
             outline_colors=[rgba(*c) for c in colors],
         )
 
-    markers = [
-        (TOPIC_MARKERS_TRACKED, marker.POINTS, tracked, tracked_colors, COLOR_TRACKED, POINT_SIZE_PX),
-        (TOPIC_MARKERS_DESIRED, marker.POINTS, desired, [], COLOR_DESIRED, DESIRED_DIAMETER_PX),
-        (TOPIC_MARKERS_TEMPLATES, marker.LINE_LIST, segments, [], COLOR_TEMPLATE, LINE_THICKNESS_PX),
-    ]
-    out: list[tuple[str, str, object]] = [
-        (topic, msgs.IMAGE_MARKER_TYPE, image_marker(topic, *rest)) for topic, *rest in markers
+    out: list[tuple[str, str, Msg]] = [
+        (TOPIC_MARKERS_TRACKED, msgs.IMAGE_MARKER_TYPE, image_marker(
+            TOPIC_MARKERS_TRACKED, IMAGE_MARKER_POINTS, tracked, tracked_colors, COLOR_TRACKED, POINT_SIZE_PX)),
+        (TOPIC_MARKERS_DESIRED, msgs.IMAGE_MARKER_TYPE, image_marker(
+            TOPIC_MARKERS_DESIRED, IMAGE_MARKER_POINTS, desired, [], COLOR_DESIRED, DESIRED_DIAMETER_PX)),
+        (TOPIC_MARKERS_TEMPLATES, msgs.IMAGE_MARKER_TYPE, image_marker(
+            TOPIC_MARKERS_TEMPLATES, IMAGE_MARKER_LINE_LIST, segments, [], COLOR_TEMPLATE, LINE_THICKNESS_PX)),
     ]
 
-    stamp = header.stamp  # type: ignore[attr-defined]
     color = types[msgs.FOXGLOVE_COLOR_TYPE]
     point2 = types[msgs.FOXGLOVE_POINT2_TYPE]
     annotation = types[msgs.FOXGLOVE_POINTS_ANNOTATION_TYPE]
@@ -658,7 +665,7 @@ def overlay_messages(
         points=[
             annotation(
                 timestamp=stamp,
-                type=annotation.POINTS,
+                type=ANNOTATION_POINTS,
                 points=[point2(x=float(x), y=float(y)) for x, y in tracked],
                 outline_color=color(*COLOR_TRACKED),
                 outline_colors=[color(*c) for c in tracked_colors],
@@ -667,7 +674,7 @@ def overlay_messages(
             ),
             annotation(
                 timestamp=stamp,
-                type=annotation.LINE_LIST,
+                type=ANNOTATION_LINE_LIST,
                 points=[point2(x=float(x), y=float(y)) for x, y in segments],
                 outline_color=color(*COLOR_TEMPLATE),
                 outline_colors=[],
@@ -681,7 +688,7 @@ def overlay_messages(
     return out
 
 
-def servo_step_message(tick: Tick, store: Typestore, seq: int | None = None) -> object:
+def servo_step_message(tick: Tick, store: Typestore, seq: int | None = None) -> Msg:
     """The avs_msgs/msg/ServoStep message object of ``tick.servo`` (see :func:`tick_messages`)."""
     types = store.types
     servo = tick.servo
@@ -718,8 +725,8 @@ def servo_step_message(tick: Tick, store: Typestore, seq: int | None = None) -> 
 
 
 def _transform(
-    types: Mapping[str, Any], header: object, child_frame: str, w_T_x: np.ndarray
-) -> object:
+    types: Mapping[str, Any], header: Msg, child_frame: str, w_T_x: np.ndarray
+) -> Msg:
     x, y, z, w = quaternion_from_rotation(w_T_x[:3, :3])
     tx, ty, tz = w_T_x[:3, 3]
     return types[msgs.TRANSFORM_STAMPED_TYPE](
@@ -732,8 +739,9 @@ def _transform(
     )
 
 
-def deserialize(data: bytes | memoryview, msgtype: str) -> object:
-    """A message object (rosbags dataclass) from CDR bytes; LogError if they don't decode."""
+def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
+    """A message object (a rosbags dataclass generated from the definition: its fields are
+    attributes by name) from CDR bytes; LogError if they don't decode."""
     try:
         return typestore().deserialize_cdr(data, msgtype)
     except Exception as error:  # rosbags raises plain struct/index/value errors on bad bytes

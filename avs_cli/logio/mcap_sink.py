@@ -16,9 +16,10 @@ finished copy).
 
 from __future__ import annotations
 
+import types
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import IO, Final, Literal
+from typing import IO, Final, Literal, cast
 
 import lz4.frame  # noqa: F401 - mcap's writer needs it for compression="lz4"
 import mcap.writer
@@ -54,19 +55,20 @@ COMPRESSIONS: Final[dict[str, CompressionType]] = {
 LIBRARY: Final = f"avs {__version__} (mcap-python {mcap.writer.__version__})"
 
 
-class _Zstd:
-    """What ``mcap.writer`` calls ``zstandard``: its ``compress(data)``, at our level.
+class _Zstd(types.ModuleType):
+    """What ``mcap.writer`` calls ``zstandard``: a module whose ``compress(data)`` is at our level.
 
     The library compresses each chunk with ``zstandard.compress`` (zstd's default level 3)
-    and has no option for the level; it looks the module up at call time, so this object,
+    and has no option for the level; it looks the module up at call time, so this module,
     put in its place, is the library's compressor at level 1.
     """
 
     def __init__(self, level: int) -> None:
+        super().__init__("zstandard", f"zstandard's compress at level {level}")
         self.compress = zstandard.ZstdCompressor(level=level).compress
 
 
-mcap.writer.zstandard = _Zstd(DEFAULT_ZSTD_LEVEL)  # type: ignore[attr-defined]
+mcap.writer.zstandard = _Zstd(DEFAULT_ZSTD_LEVEL)
 
 
 class _FlushedFile:
@@ -103,7 +105,9 @@ class _McapFile:
     ) -> None:
         self.stream = _FlushedFile(path)
         try:
-            self.mcap = Writer(self.stream, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
+            # the library uses only write, tell and flush of its output, which _FlushedFile has
+            output = cast(IO[bytes], self.stream)
+            self.mcap = Writer(output, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
             self.mcap.start(profile=Profile.ROS2, library=LIBRARY)
             self.mcap.add_metadata(METADATA_NAME, dict(metadata))
         except BaseException:
@@ -169,7 +173,8 @@ class McapSink(SinkBase):
                 channel_id=self._connect(writer, message.topic, message.msgtype),
                 log_time=message.stamp_ns,
                 publish_time=message.stamp_ns,
-                data=message.data,
+                # typed bytes, written with BytesIO.write: a recorded message's memoryview will do
+                data=cast(bytes, message.data),
                 sequence=self._seq,
             )
         except OSError as error:

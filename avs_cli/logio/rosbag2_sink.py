@@ -23,7 +23,7 @@ import struct
 import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Final, Literal
+from typing import IO, Final, Literal
 
 import zstandard
 from rosbags.interfaces import (
@@ -37,6 +37,7 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+from rosbags.rosbag2.storage_mcap import McapWriter
 
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
@@ -77,33 +78,45 @@ class _ChunkCrcStamper:
     killed run's last chunk keeps 0, which readers take as "not checked".
     """
 
-    def __init__(self, storage: object, level: int) -> None:
+    def __init__(self, storage: McapWriter, level: int) -> None:
         self._storage = storage
         self._compress = zstandard.ZstdCompressor(level=level).compress
         self._pending: tuple[int, int] | None = None
 
     def __call__(self, data: bytes) -> bytes:
-        bio = self._storage.bio  # type: ignore[attr-defined]
+        bio = self._storage.bio
         self._stamp(bio)
         self._pending = (bio.tell(), zlib.crc32(data))
         return self._compress(data)
 
-    def _stamp(self, bio: object) -> None:
+    def _stamp(self, bio: IO[bytes]) -> None:
         if self._pending is None:
             return
         position, crc = self._pending
         self._pending = None
-        end = bio.tell()  # type: ignore[attr-defined]
-        bio.seek(position + _CHUNK_CRC_OFFSET)  # type: ignore[attr-defined]
-        bio.write(struct.pack("<I", crc))  # type: ignore[attr-defined]
-        bio.seek(end)  # type: ignore[attr-defined]
+        end = bio.tell()
+        bio.seek(position + _CHUNK_CRC_OFFSET)
+        bio.write(struct.pack("<I", crc))
+        bio.seek(end)
 
     def stamp_last(self) -> None:
         if self._pending is None:
             return
-        with open(self._storage.path, "r+b") as bio:  # type: ignore[attr-defined]
+        with open(self._storage.path, "r+b") as bio:
             bio.seek(0, 2)
             self._stamp(bio)
+
+
+class _Writer(Writer):
+    """rosbags' rosbag2 writer; with a ``stamper`` (MCAP storage) the last chunk's CRC is
+    stamped in once the storage is closed."""
+
+    stamper: _ChunkCrcStamper | None = None
+
+    def close(self) -> None:
+        super().close()
+        if self.stamper is not None:
+            self.stamper.stamp_last()
 
 
 def offered_qos(topic: str) -> Qos:
@@ -147,7 +160,7 @@ class Rosbag2Sink(SinkBase):
         self._storage: Storage = storage
 
     def _open_writer(self, metadata: dict[str, str]) -> Writer:
-        writer = Writer(
+        writer = _Writer(
             self._path,
             version=METADATA_VERSION,
             storage_plugin=STORAGE_PLUGINS[self._storage],
@@ -161,15 +174,9 @@ class Rosbag2Sink(SinkBase):
             # rosbags' MCAP storage compresses each chunk at zstd's default level 3 through
             # this public attribute; level 1 keeps a tick under its write budget (see
             # avs_cli.logio.mcap_sink).
-            stamper = _ChunkCrcStamper(writer.storage, DEFAULT_ZSTD_LEVEL)
-            writer.storage.compressor = stamper  # type: ignore[union-attr]
-            close = writer.close
-
-            def close_and_stamp() -> None:
-                close()
-                stamper.stamp_last()
-
-            writer.close = close_and_stamp  # type: ignore[method-assign]
+            storage = writer.storage
+            assert isinstance(storage, McapWriter), "the MCAP storage plugin was asked for"
+            writer.stamper = storage.compressor = _ChunkCrcStamper(storage, DEFAULT_ZSTD_LEVEL)
         return writer
 
     def _new_connection(self, writer: Writer, topic: str, msgtype: str) -> Connection:

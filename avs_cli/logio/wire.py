@@ -69,8 +69,9 @@ CDR: Final = Dialect("cdr", b"\x00\x01\x00\x00", aligned=True, nul_terminated=Tr
 ROS1: Final = Dialect("ros1", b"", aligned=False, nul_terminated=False, header_seq=True)
 
 
-#: A variable slot's bytes: packed by struct, or a contiguous numpy array's buffer (no copy).
-Slot = bytes | memoryview | np.ndarray
+#: A variable slot's bytes: packed by struct, or a C-contiguous numpy array's buffer
+#: (``array.data``, no copy).
+Slot = bytes | memoryview
 
 
 class Template:
@@ -212,7 +213,7 @@ def image(dialect: Dialect, header: bytes, frame_id: str, pixels: np.ndarray, en
     pixels = np.ascontiguousarray(pixels)
     height, width = pixels.shape
     template = _image_template(dialect, frame_id, height, width, encoding)
-    return template.render((header, pixels) if pixels.size else (header,))
+    return template.render((header, pixels.data) if pixels.size else (header,))
 
 
 @lru_cache(maxsize=_CACHED)
@@ -264,7 +265,7 @@ def joint_state(
     """sensor_msgs/JointState (frame_id empty) without efforts."""
     p, v = f64_array(position), f64_array(velocity)
     template = _joint_state_template(dialect, names, p.size, v.size)
-    return template.render([header, *(a for a in (p, v) if a.size)])
+    return template.render([header, *(a.data for a in (p, v) if a.size)])
 
 
 # -- tf2_msgs ------------------------------------------------------------------------------
@@ -344,7 +345,7 @@ def image_marker(
     template = _image_marker_template(
         dialect, frame_id, ns, kind, scale, outline_color, points.size // 3, colors.size // 4
     )
-    return template.render([header, *(a for a in (points, colors) if a.size)])
+    return template.render([header, *(a.data for a in (points, colors) if a.size)])
 
 
 # -- foxglove_msgs -------------------------------------------------------------------------
@@ -420,7 +421,7 @@ def image_annotations(
         slots += (stamp, raw[offset : offset + 2 * _F64])
     for _, xy, colors in arrays:
         slots.append(stamp)
-        slots += [a for a in (xy, colors) if a.size]
+        slots += [a.data for a in (xy, colors) if a.size]
     return template.render(slots)
 
 
@@ -502,12 +503,12 @@ def servo_step(
         servo.skip_reason, servo.safe_stop_reason,
     )
     slots: list[Slot] = [header, _U32.pack(servo.step)]
-    slots += [a for a in (points, desired) if a.size]
-    slots += (f64_array(servo.affine), f64_array(servo.affine_desired), _BOOL[bool(servo.affine_valid)])
-    slots += [a for a in (j_a, j_x, command, applied, scores, lost) if a.size]
+    slots += [a.data for a in (points, desired) if a.size]
+    slots += (f64_array(servo.affine).data, f64_array(servo.affine_desired).data, _BOOL[bool(servo.affine_valid)])
+    slots += [a.data for a in (j_a, j_x, command, applied, scores, lost) if a.size]
     slots.append(_BOOL[bool(servo.estimator_skipped)])
     if status.size:
-        slots.append(status)
+        slots.append(status.data)
     slots.append(_U32.pack(int(servo.points_used)))
     slots.append(_THREE_F64.pack(float(servo.shear), float(servo.aspect), float(servo.null_share)))
     return template.render(slots)
@@ -532,8 +533,8 @@ def truth_step(
     arrays = (f64_array(truth.points_true), f64_array(truth.J_a_true), f64_array(truth.J_x_true))
     sizes = (arrays[0].size, arrays[1].size, arrays[2].size)
     template = _truth_step_template(dialect, frame_id, sizes)
-    slots: list[Slot] = [header, _U32.pack(truth.step), *(a for a in arrays if a.size)]
-    slots += (f64_array(w_T_c), f64_array(w_T_t))
+    slots: list[Slot] = [header, _U32.pack(truth.step), *(a.data for a in arrays if a.size)]
+    slots += (f64_array(w_T_c).data, f64_array(w_T_t).data)
     return template.render(slots)
 
 
@@ -559,8 +560,8 @@ def fault_state(dialect: Dialect, header: bytes, frame_id: str, faults: FaultSta
     template = _fault_state_template(dialect, frame_id, tuple(faults.active), level.size, occluded.size)
     slots: list[Slot] = [header, _U32.pack(faults.step)]
     if level.size:
-        slots.append(level)
+        slots.append(level.data)
     slots += (_U32.pack(int(faults.image_age_ticks)), _BOOL[bool(faults.frame_repeated)])
     if occluded.size:
-        slots.append(occluded)
+        slots.append(occluded.data)
     return template.render(slots)

@@ -261,3 +261,15 @@ def test_random_ticks_are_the_type_stores_bytes_in_ros1(case) -> None:
     tick, scene, seq = case
     assert_same_bytes(tick, scene, wire.ROS1, seq=seq)
 
+
+
+def test_the_overlay_type_constants_are_the_definitions_constants() -> None:
+    from avs_cli.logio import convert
+
+    for store in (typestore(), ros1_typestore()):
+        marker = store.types["visualization_msgs/msg/ImageMarker"]
+        points = store.types["foxglove_msgs/msg/PointsAnnotation"]
+        assert (convert.IMAGE_MARKER_ADD, convert.IMAGE_MARKER_POINTS, convert.IMAGE_MARKER_LINE_LIST) == (
+            marker.ADD, marker.POINTS, marker.LINE_LIST
+        )
+        assert (convert.ANNOTATION_POINTS, convert.ANNOTATION_LINE_LIST) == (points.POINTS, points.LINE_LIST)
