@@ -11,6 +11,10 @@ Tick k (``servo_step``):
    applied at k-1 (skipped while a template is lost or the fit is degenerate);
 4. the control law (eq. (5), (13) or (14)) gives u(k); the rate limit gives u_applied(k).
 
+A tick without a new image (the camera skipped it: ``servo_no_frame``) sends no new command,
+u(k) = u_applied(k) = 0, and neither tracks nor updates the estimate; the next image's update
+of eq. (4) then spans the skipped ticks, whose increments are the last applied one and zeros.
+
 What a view that goes wrong changes (:mod:`~avs_cli.core.recovery`, :mod:`~avs_cli.core.monitor`,
 each off in the defaults of ``ServoParams``, so the paper's plain loop is the default here; the
 scenario layer chooses its own defaults): step 1 may also declare jumps lost and re-acquire lost
@@ -54,6 +58,8 @@ from avs_cli.core.records import ServoStep
 from avs_cli.errors import ServoError
 
 JointUnit = Literal["deg", "rad"]
+#: ``ServoStep.skip_reason`` of a tick that got no new image (:func:`servo_no_frame`)
+NO_FRAME = "no_frame"
 #: how Ĵ_a(0) is formed: ``given`` (J_a0 as written), ``from_J_x0`` (M Ĵ_x(0), the equal
 #: initialisation of :func:`~avs_cli.core.features.affine_point_map`, at the desired view)
 JaInit = Literal["given", "from_J_x0"]
@@ -102,6 +108,8 @@ class ServoState:
     monitor: mon.MonitorState = field(default_factory=mon.MonitorState)
     #: (P,) the templates lost at k-1 (None before the first tick)
     lost_prev: np.ndarray | None = None
+    #: the record of the last tick that had an image (None before the first tick)
+    last_record: ServoStep | None = None
 
 
 def initial_state(image: np.ndarray, params: ServoParams) -> ServoState:
@@ -337,5 +345,34 @@ def servo_update(
         u_applied_prev=u_applied,
         monitor=monitor_state,
         lost_prev=~held,
+        last_record=record,
     )
     return new_state, record
+
+
+def servo_no_frame(state: ServoState, params: ServoParams) -> tuple[ServoState, ServoStep]:
+    """Tick k without a new image (the camera skipped it): no command, no tracking, no update.
+
+    u(k) = u_applied(k) = 0, as a real servo that gets no frame sends no new motor target; the
+    record repeats what the last image gave (points, x_a, Ĵ, scores, lost flags; a template
+    re-acquired then is held now) with ``skip_reason`` :data:`NO_FRAME`. The state keeps x(k-1),
+    x_a(k-1) and u_applied(k-1), so the next image's eq. (4) update takes the change since the
+    last image against the increments sent since (this tick's is zero).
+    """
+    last = state.last_record
+    if last is None:
+        raise ServoError(f"tick {state.step} has no image, and no earlier tick had one")
+    zero = np.zeros(params.n_joints)
+    status = np.where(last.tracker_status == rec.TRACK_REACQUIRED, rec.TRACK_HELD, last.tracker_status)
+    record = replace(
+        last,
+        step=state.step,
+        command=zero,
+        command_applied=zero.copy(),
+        estimator_skipped=True,
+        tracker_status=status.astype(np.uint8),
+        skip_reason=NO_FRAME,
+        safe_stop_reason=state.monitor.stop_reason,
+        null_share=0.0,
+    )
+    return replace(state, step=state.step + 1), record

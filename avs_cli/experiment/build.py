@@ -132,7 +132,7 @@ def fault_injector(s: Scenario) -> FaultInjector | None:
         elif f.kind == "blur":
             out.append(sim_faults.Blur(w, f.length_px, f.angle_deg))
         elif f.kind == "drop_frames":
-            out.append(sim_faults.DropFrames(w, f.rate))
+            out.append(sim_faults.DropFrames(w, f.rate, f.mode))
         elif f.kind == "latency":
             out.append(sim_faults.Latency(w, f.frames))
         elif f.kind == "camera_bump":

@@ -101,10 +101,13 @@ class BlurFault(_Windowed):
 
 
 class DropFramesFault(_Windowed):
-    """Each tick, with probability ``rate``, the camera delivers its previous frame again."""
+    """Each tick, with probability ``rate``, a frame is lost: ``mode: repeat`` (the default)
+    delivers the previous frame again (the servo ticks on it); ``mode: skip`` delivers none
+    (the servo sends no new command that tick and does not update its estimate)."""
 
     kind: Literal["drop_frames"]
     rate: float = Field(gt=0.0, le=1.0)
+    mode: Literal["repeat", "skip"] = "repeat"
 
 
 class LatencyFault(_Windowed):

@@ -2,7 +2,9 @@
 
 Per tick k: render I(k) → ``servo_step`` (the same function ``avs reprocess`` calls) →
 truth (for the log only) → write the tick → send u_applied(k) to the motors → physics for
-one period → target moves → I(k+1).
+one period → target moves → I(k+1). A tick whose frame the fault layer skipped (a dropped
+frame, ``mode: skip``) runs ``servo_no_frame`` instead (u = 0, no estimator update; the step
+record says ``no_frame``) and logs the last delivered image, the one the servo still holds.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Final
 import numpy as np
 
 from avs_cli import __version__
-from avs_cli.core.step import initial_state, servo_step, servo_update, track_image
+from avs_cli.core.step import initial_state, servo_no_frame, servo_step, servo_update, track_image
 from avs_cli.experiment import build
 from avs_cli.experiment.fault_metrics import fault_summary
 from avs_cli.experiment.metrics import strict_json_values, summarize, summary_json
@@ -204,7 +206,9 @@ def _run_in(
                 # study options: ground truth (oracle_ibvs) and the encoders (joint-limit k_r)
                 # handed to the step by name; None for the paper's laws, which see neither
                 truth, handed = study.handed_in(world, k, state, params, rad_per_unit)
-                if timer is None:
+                if injected is not None and injected.frame_skipped:  # no image reached the servo
+                    state, step = servo_no_frame(state, params)
+                elif timer is None:
                     state, step = servo_step(state, image, params, **handed)
                 else:  # the same composition servo_step is made of, timed in its two halves
                     tracked = track_image(state.tracker, image, params)

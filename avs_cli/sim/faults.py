@@ -8,7 +8,10 @@ never inside the servo pipeline, which only sees the consequences. Per tick k, a
    projects it, or a rectangle), lighting (I' = g·I + o, ramped), motion blur, then pixel
    noise (gaussian or salt and pepper), as light → optics → sensor;
 3. the transport: the frame goes into a short buffer; latency delivers the one ``frames``
-   ticks old, a dropped frame repeats the previously delivered one.
+   ticks old; a dropped frame (``mode``) repeats the previously delivered one, or is skipped:
+   no image reaches the servo at that tick (:attr:`Injected.frame_skipped`; the driver then
+   runs the servo's no-frame tick and logs the last delivered image, the one the servo holds).
+   The first tick is never dropped (the servo registers its templates on it).
 
 Randomness (noise, drops) comes from the injector's own Generators, seeded from the scenario
 seed and a fixed stream key, so that a scenario without faults draws exactly what it drew
@@ -144,8 +147,12 @@ def _line_filter(length_px: int, angle_deg: float) -> _LineFilter:
 
 @dataclass(frozen=True)
 class DropFrames:
+    """Each tick, with probability ``rate``, the frame is lost: ``repeat`` delivers the previous
+    one again, ``skip`` delivers none."""
+
     window: Window
     rate: float = 0.0
+    mode: Literal["repeat", "skip"] = "repeat"
     kind: str = "drop_frames"
 
 
@@ -251,6 +258,8 @@ class Injected:
     image_age_ticks: int
     frame_repeated: bool
     occluded_markers: tuple[int, ...]
+    #: no image reached the servo at this tick (the image returned is the last delivered one)
+    frame_skipped: bool = False
 
 
 class FaultedWorld(Protocol):
@@ -312,8 +321,9 @@ class FaultInjector:
             if not isinstance(f, (DropFrames, Latency)):
                 active.append(f"{f.kind}[{i}]")
                 level.append(strength)
-        image, age, repeated = self._transport(k, t, image, active, level)
-        return image, Injected(k, tuple(active), tuple(level), age, repeated, tuple(sorted(set(occluded))))
+        image, age, repeated, skipped = self._transport(k, t, image, active, level)
+        injected = Injected(k, tuple(active), tuple(level), age, repeated, tuple(sorted(set(occluded))), skipped)
+        return image, injected
 
     def command(self, t_s: float, increment_rad: np.ndarray) -> tuple[np.ndarray, list[str]]:
         """The increments (6,) [rad] the motors get at t_s, and the actuator faults active."""
@@ -354,7 +364,7 @@ class FaultInjector:
             bank = self._banks[i] = NoiseBank(f, rng, shape, NOISE_BANK_FRAMES)
         return bank
 
-    def _transport(self, k, t, image, active, level) -> tuple[np.ndarray, int, bool]:
+    def _transport(self, k, t, image, active, level) -> tuple[np.ndarray, int, bool, bool]:
         self._frames.append((k, image))
         source_k, frame = self._frames[-1]
         for i, f in enumerate(self.faults):
@@ -362,13 +372,16 @@ class FaultInjector:
                 source_k, frame = self._frames[max(0, len(self._frames) - 1 - f.frames)]
                 active.append(f"{f.kind}[{i}]")
                 level.append(1.0)
-        repeated = False
+        repeated = skipped = False
         for i, f in enumerate(self.faults):
             if isinstance(f, DropFrames) and f.window.active(t):
                 active.append(f"{f.kind}[{i}]")
                 level.append(1.0)
                 if self._delivered is not None and self._rng.random() < f.rate:
                     source_k, frame = self._delivered
-                    repeated = True
+                    repeated = f.mode == "repeat"
+                    skipped = skipped or f.mode == "skip"
+        if skipped:  # nothing new delivered: the servo holds the last image
+            repeated = False
         self._delivered = (source_k, frame)
-        return frame, k - source_k, repeated
+        return frame, k - source_k, repeated, skipped

@@ -9,6 +9,7 @@ from mcap.reader import make_reader
 from testkit import PAPER, SHORT
 
 from avs_cli.core.recovery import TRACK_REACQUIRED
+from avs_cli.core.step import NO_FRAME
 from avs_cli.errors import ScenarioError
 from avs_cli.experiment.reprocess import STEP_FIELDS, reprocess
 from avs_cli.experiment.run import run_scenario
@@ -29,6 +30,7 @@ CASES = {
     "lighting": "[{kind: lighting, gain: 1.0, offset: 90.0, start_s: 1.0, end_s: 1.6, ramp_s: 0.1}]",
     "blur": "[{kind: blur, length_px: 5, angle_deg: 0.0, start_s: 1.0, end_s: 2.0}]",
     "drop": "[{kind: drop_frames, rate: 0.3}]",
+    "skip": "[{kind: drop_frames, rate: 0.3, mode: skip}]",
     "latency": "[{kind: latency, frames: 2}]",
     "bump": "[{kind: camera_bump, translation_m: [0.003, 0.0, 0.0], rotation_deg: [0.0, 0.3, 0.0], at_s: 1.0}]",
     "stuck": "[{kind: actuator, joint: E2, stuck: true, start_s: 1.0, end_s: 2.0}]",
@@ -113,7 +115,7 @@ def test_without_the_monitor_the_same_blackout_is_not_stopped(runs):
     assert not result.summary["safe_stop"]["stopped"]
 
 
-@pytest.mark.parametrize("name", ["noise", "salt_pepper", "blur", "drop", "latency", "bump", "stuck"])
+@pytest.mark.parametrize("name", ["noise", "salt_pepper", "blur", "drop", "skip", "latency", "bump", "stuck"])
 def test_the_loop_survives_the_fault_with_finite_commands_and_no_stop(runs, name):
     s = runs(name).summary
     assert s["outcome"] == "completed" and s["recovery"]["nonfinite_commands"] == 0
@@ -141,14 +143,44 @@ def test_dropped_frames_and_latency_say_how_old_the_image_was(runs):
     assert {m.image_age_ticks for m in ages(runs("latency"))[2:]} == {2}
 
 
+def test_a_skipped_frame_sends_no_command_and_leaves_the_estimate_alone(runs):
+    steps = [t.servo for t in ticks(runs("skip"))]
+    skipped = [k for k, st in enumerate(steps) if st.skip_reason == NO_FRAME]
+    assert 0.15 < len(skipped) / len(steps) < 0.45 and 0 not in skipped
+    for k in skipped:
+        st, before = steps[k], steps[k - 1]
+        assert st.estimator_skipped and not np.any(st.command) and not np.any(st.command_applied)
+        assert st.J_a_hat.tobytes() == before.J_a_hat.tobytes() and st.J_x_hat.tobytes() == before.J_x_hat.tobytes()
+        assert np.array_equal(st.points, before.points)  # the last image's points, not new ones
+    moving = [st for st in steps if st.skip_reason == "" and st.step > 0]
+    assert moving and any(np.any(st.command_applied) for st in moving)
+    # the tick after a skip updates the estimate again (over both periods)
+    after = [steps[k + 1] for k in skipped if k + 1 < len(steps) and steps[k + 1].skip_reason == ""]
+    assert after and any(st.J_a_hat.tobytes() != steps[st.step - 1].J_a_hat.tobytes() for st in after)
+
+
+def test_a_skipped_frame_is_on_the_fault_topic_with_the_held_images_age(runs):
+    from avs_cli.logio.convert import deserialize
+
+    result = runs("skip")
+    with open(result.log_path, "rb") as f:
+        active = [deserialize(m.data, "avs_msgs/msg/FaultState")
+                  for _, _, m in make_reader(f).iter_messages(topics=["/faults/active"])]
+    steps = {t.servo.step: t.servo for t in ticks(result)}
+    skipped = [m for m in active if steps[m.step].skip_reason == NO_FRAME]
+    assert skipped and all(not m.frame_repeated and m.image_age_ticks >= 1 for m in skipped)
+    assert all(m.image_age_ticks == 0 for m in active if steps[m.step].skip_reason != NO_FRAME)
+
+
 def test_a_stuck_joint_does_not_move_while_stuck(runs):
     result = runs("stuck")
     e2 = [t.joints.position_rad[4] for t in ticks(result) if 1.1 <= t.servo.step * PERIOD_S < 2.0]
     assert np.ptp(e2) < 1e-4
 
 
-def test_a_fault_run_re_runs_offline_bit_for_bit(runs, tmp_path):
-    result = runs("marker")
+@pytest.mark.parametrize("name", ["marker", "drop", "skip"])
+def test_a_fault_run_re_runs_offline_bit_for_bit(runs, tmp_path, name):
+    result = runs(name)
     rerun = reprocess(result.log_path, out_dir=tmp_path / "rp", figure=False)
     recorded = [t.servo for t in ticks(result)]
     for rec, new in zip(recorded, rerun.steps, strict=True):
@@ -158,6 +190,18 @@ def test_a_fault_run_re_runs_offline_bit_for_bit(runs, tmp_path):
                 assert np.asarray(b, a.dtype).tobytes() == a.tobytes(), (rec.step, name)
             else:
                 assert a == b, (rec.step, name)
+
+
+def test_an_offline_comparison_re_runs_skipped_frames_one_set_at_a_time_and_refuses_a_stack(runs):
+    from avs_cli.errors import LogError
+    from avs_cli.experiment.reprocess import reprocess_many
+
+    result = runs("skip")
+    recorded, _, _, (run,) = reprocess_many(result.log_path, [[]], stacked=False)
+    assert [s.command_applied.tobytes() for s in run.steps] == [s.command_applied.tobytes() for s in recorded]
+    assert [s.J_a_hat.tobytes() for s in run.steps] == [s.J_a_hat.tobytes() for s in recorded]
+    with pytest.raises(LogError, match="got no frame"):
+        reprocess_many(result.log_path, [["controller.K_x=0.002"], ["controller.K_x=0.003"]])
 
 
 def test_a_scenario_without_faults_has_no_fault_topic_and_draws_nothing_new(tmp_path):
@@ -182,6 +226,7 @@ def test_a_scenario_without_faults_has_no_fault_topic_and_draws_nothing_new(tmp_
         ("[{kind: latency, frames: 2, start_s: 1.0, end_s: 9.0}]", "not inside the run"),
         ("[{kind: camera_bump, translation_m: [1.0, 0, 0], at_s: 1.0}]", "translation_m"),
         ("[{kind: lighting, gain: 2.0, start_s: 1.0, end_s: 1.5, ramp_s: 0.5}]", "ramp_s"),
+        ("[{kind: drop_frames, rate: 0.1, mode: vanish}]", "mode"),
     ],
 )
 def test_a_bad_fault_is_one_line_in_the_scenarios_words(fault, message):

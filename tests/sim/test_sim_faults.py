@@ -236,3 +236,15 @@ def test_an_oblique_blur_is_exactly_filtering_with_its_kernel(length_px, angle_d
     image = (np.random.default_rng(0).random((48, 64)) * 255).astype(np.uint8)
     expected = cv2.filter2D(image, -1, blur.kernel(), borderType=cv2.BORDER_REPLICATE)
     assert np.array_equal(blur.apply(image), expected)
+
+
+def test_a_skipped_frame_delivers_nothing_new_and_says_so(world):
+    injector = F.FaultInjector((F.DropFrames(ALWAYS, rate=1.0, mode="skip"),), 0, PERIOD_S)
+    first, injected = injector.observe(0, world, world.render)
+    assert not injected.frame_skipped  # the first tick is never dropped: the servo registers on it
+    world.command(np.full(6, 0.01))
+    for _ in range(3):
+        world.advance()
+    held, injected = injector.observe(1, world, world.render)
+    assert injected.frame_skipped and not injected.frame_repeated and injected.image_age_ticks == 1
+    assert np.array_equal(held, first)  # the image the servo still holds, for the log
