@@ -56,9 +56,11 @@ from avs_cli.core import tracker as trk
 from avs_cli.core.estimator import initial_estimator
 from avs_cli.core.records import ServoStep
 from avs_cli.core.step import (
+    NO_FRAME,
     ServoParams,
     ServoState,
     initial_state,
+    servo_no_frame,
     servo_step,
     servo_update,
     track_image,
@@ -422,15 +424,20 @@ def _reprocess_in(
                 joints = tick.controlled_joints
                 _check_dimensions(log, tick, params)
                 state = initial_state(np.asarray(tick.image), params)
+            no_frame = tick.servo.skip_reason == NO_FRAME  # the camera skipped the tick
             try:
-                state, step = servo_step(state, tick.image, params, applied_prev)
+                if no_frame:
+                    state, step = servo_no_frame(state, params)
+                else:
+                    state, step = servo_step(state, tick.image, params, applied_prev)
             except (np.linalg.LinAlgError, FloatingPointError, ValueError) as error:
                 stopped = f"the re-run stopped at step {k}: {error.__class__.__name__}: {error}"
                 break
             recorded.append(tick.servo)
             steps.append(step)
             stamps.append(tick.stamp_ns)
-            applied_prev = tick.servo.command_applied
+            if not no_frame:  # as live: the next image's update takes the last sent increment
+                applied_prev = tick.servo.command_applied
             if sink is not None:
                 # the recorded messages' bytes as they are: no re-encoding, nothing changed
                 sink.write_recorded(recorded_tick.messages)
@@ -618,6 +625,19 @@ def reprocess_many(
             for key, members in groups.items():
                 group_trackers[key] = states[members[0]].tracker
                 stacks[key], singles[key] = _stacked_groups(members, params, states, histories, stacked)
+        if tick.servo.skip_reason == NO_FRAME:  # the camera skipped the tick: no image, no command
+            if any(stacks.values()):
+                raise LogError(f"{log}: tick {k} got no frame (drop_frames mode: skip), which a stacked "
+                               "re-run cannot take yet; re-run it with avs reprocess")
+            for i in range(len(scenarios)):
+                if errors[i] is None:
+                    states[i], step = servo_no_frame(states[i], params[i])
+                    histories[i].single().append(step)
+            recorded.append(tick.servo)
+            stamps.append(tick.stamp_ns)
+            if progress is not None:
+                progress(k + 1, rec_scenario.n_ticks)
+            continue  # applied_prev stays the last sent increment, as live
         for key, members in groups.items():
             frame = track_image(group_trackers[key], tick.image, params[members[0]])
             group_trackers[key] = frame.tracker
