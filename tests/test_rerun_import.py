@@ -44,8 +44,9 @@ def test_rerun_turns_camera_info_into_a_pinhole_of_the_image_size(entities) -> N
 def test_rerun_reads_the_image_and_its_optical_frame(entities) -> None:
     image = entities["/camera/image"]
     assert "CoordinateFrame:frame" in image
-    # rerun 0.41's importer files every single-channel image as a DepthImage; newer
-    # importers map mono8 to a grey Image
+    # rerun's importer files every single-channel image (mono8 too) as a DepthImage, on
+    # purpose since its February 2026 change "Fix mono8/mono16 image channel classification";
+    # still so in 0.46.1: the image is there, its archetype is rerun's choice
     assert {"Image:buffer", "DepthImage:buffer"} & image
 
 
