@@ -481,6 +481,7 @@ def fault_state_message(tick: Tick, store: Typestore, seq: int | None = None) ->
         image_age_ticks=int(faults.image_age_ticks),
         frame_repeated=bool(faults.frame_repeated),
         occluded_markers=_flat(np.asarray(faults.occluded_markers, np.uint32), np.uint32),
+        frame_skipped=bool(faults.frame_skipped),
     )
 
 

@@ -352,7 +352,7 @@ bool[] tracker_lost         # per template: the tracker lost it at k, P
 bool estimator_skipped      # the estimator skipped the update at k
 uint8[] tracker_status      # per template: 0 held, 1 lost by score, 2 lost by a jump, 3 re-acquired at k, P
 uint32 points_used          # points the affine fit used at k [1]
-string skip_reason          # why the estimator skipped: "", lost, reacquired, degenerate, stopped
+string skip_reason          # why the estimator skipped: "", lost, reacquired, degenerate, stopped, no_frame
 string safe_stop_reason     # "" while running; the monitor's stop reason from the stop on
 float64 shear               # the part of A that x_a leaves out: s/lambda, A = [[p,q],[-q,p]] + [[r,s],[s,-r]] [1]
 float64 aspect              # likewise r/lambda (x stretched against y) [1]
@@ -369,6 +369,7 @@ float64[] level             # per active fault: its strength at k, 0..1 (a light
 uint32 image_age_ticks      # how old the image the servo saw at k is (latency, repeated frames) [ticks]
 bool frame_repeated         # the camera repeated its previous frame at k (a dropped frame)
 uint32[] occluded_markers   # markers drawn over at k (0-based, top-left clockwise)
+bool frame_skipped          # no image reached the servo at k (a dropped frame, mode skip)
 """
 
 TRUTH_STEP_TYPE: Final = "avs_msgs/msg/TruthStep"

@@ -78,7 +78,8 @@ class FaultState:
     ``active``: the faults active at k as ``kind[i]``, i their index in the scenario's list;
     ``level`` (len(active),): each one's strength at k in [0, 1] (a lighting ramp; else 1);
     ``image_age_ticks``: how many ticks old the image the servo saw is; ``frame_repeated``:
-    the camera repeated its previous frame; ``occluded_markers``: markers drawn over.
+    the camera repeated its previous frame; ``occluded_markers``: markers drawn over;
+    ``frame_skipped``: no image reached the servo (the logged image is the one it still holds).
     """
 
     step: int
@@ -87,6 +88,7 @@ class FaultState:
     image_age_ticks: int = 0
     frame_repeated: bool = False
     occluded_markers: tuple[int, ...] = ()
+    frame_skipped: bool = False
 
 
 @dataclass(frozen=True, eq=False)

@@ -3,6 +3,7 @@ the lifecycle all three sinks share."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -24,7 +25,7 @@ from avs_cli.logio.convert import (
     serialize_step,
     serialize_tick,
 )
-from avs_cli.logio.records import Scene, Tick
+from avs_cli.logio.records import FrameTransform, Scene, Tick
 from avs_cli.logio.safe_io import output_error, refuse_existing
 
 
@@ -45,6 +46,12 @@ class LogSink(Protocol):
     def write_recorded(self, messages: Iterable[Serialized]) -> None:
         """Append messages read from a log of the same serialization (CDR for MCAP and ROS 2
         bags, ROS 1 for ROS 1 bags), their bytes copied unchanged; ``/avs/scenario`` skipped."""
+        ...
+
+    def write_static_transforms(self, transforms: Sequence[FrameTransform], stamp_ns: int) -> None:
+        """Append a new latched ``/tf_static`` at ``stamp_ns`` holding ``transforms``: every
+        fixed transform from then on (a fixed transform changed, e.g. the camera mount after a
+        bump), so that the last message alone is the whole static tree."""
         ...
 
     def __exit__(
@@ -201,6 +208,18 @@ class SinkBase:
             self._ensure_scenario(writer, message.stamp_ns)
             self._add(writer, message)
         self._seq += 1
+
+    def write_static_transforms(self, transforms: Sequence[FrameTransform], stamp_ns: int) -> None:
+        """A new /tf_static (see :meth:`LogSink.write_static_transforms`), serialized as the
+        scene's first one; it needs a scene that had fixed transforms (the topic exists)."""
+        writer = self._open("write_static_transforms")
+        if self._scene is None or TOPIC_TF_STATIC not in self._connections or TOPIC_TF_STATIC in self._latched:
+            raise LogError(f"{self._path}: no /tf_static of this log's own to update")
+        self._ensure_scenario(writer, stamp_ns)
+        self._scene = dataclasses.replace(self._scene, static_transforms=tuple(transforms))
+        for message in self._serialize_scene(stamp_ns):
+            if message.topic == TOPIC_TF_STATIC:
+                self._add(writer, message)
 
     def __exit__(
         self,

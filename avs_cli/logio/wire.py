@@ -550,6 +550,7 @@ def _fault_state_template(
     layout.slot(_WORD, _WORD)  # image_age_ticks
     layout.slot(1, 1)  # frame_repeated
     layout.sequence(n_occluded, _WORD, _WORD)
+    layout.slot(1, 1)  # frame_skipped
     return layout.build()
 
 
@@ -564,4 +565,5 @@ def fault_state(dialect: Dialect, header: bytes, frame_id: str, faults: FaultSta
     slots += (_U32.pack(int(faults.image_age_ticks)), _BOOL[bool(faults.frame_repeated)])
     if occluded.size:
         slots.append(occluded.data)
+    slots.append(_BOOL[bool(faults.frame_skipped)])
     return template.render(slots)

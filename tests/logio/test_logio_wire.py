@@ -156,7 +156,8 @@ def test_a_ticks_faults_are_the_type_stores_bytes(dialect) -> None:
         step=3, active=("occlusion[0]", "lighting[2]"), level=(1.0, 0.25), image_age_ticks=2,
         frame_repeated=True, occluded_markers=(1, 3),
     )
-    for state in (faults, FaultState(step=4)):
+    skipped = FaultState(step=5, active=("drop_frames[1]",), level=(1.0,), image_age_ticks=1, frame_skipped=True)
+    for state in (faults, FaultState(step=4), skipped):
         tick = dataclasses.replace(build_tick(3, rng), faults=state)
         assert_same_bytes(tick, synthetic_scene(tick.image.shape), dialect, seq=3)
         assert serialize_tick(tick, None, dialect)[-1].topic == TOPIC_FAULTS
