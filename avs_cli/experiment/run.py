@@ -27,7 +27,7 @@ from avs_cli.experiment.fault_metrics import fault_summary
 from avs_cli.experiment.metrics import strict_json_values, summarize, summary_json
 from avs_cli.experiment.plots import affine_figure, points_figure
 from avs_cli.experiment.scenario import Scenario, resolved_yaml
-from avs_cli.experiment.scene import link_transforms, log_scene
+from avs_cli.experiment.scene import link_transforms, log_scene, static_transforms
 from avs_cli.experiment.study_metrics import StudyRecorder
 from avs_cli.experiment.trace import Trace, TraceBuilder
 from avs_cli.experiment.truth import truth_step
@@ -136,6 +136,7 @@ def _fault_state(injector: FaultInjector | None, injected: Injected | None, t_s:
         image_age_ticks=injected.image_age_ticks,
         frame_repeated=injected.frame_repeated,
         occluded_markers=injected.occluded_markers,
+        frame_skipped=injected.frame_skipped,
     )
 
 
@@ -234,6 +235,8 @@ def _run_in(
                     faults=_fault_state(injector, injected, k * scenario.period_s),
                 )
                 t2 = clock()
+                if injected is not None and injected.camera_bumped:  # the mount moved: say so
+                    sink.write_static_transforms(static_transforms(world), tick.stamp_ns)
                 sink.write(tick)
                 t3 = clock()
                 u = step.command_applied

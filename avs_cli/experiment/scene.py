@@ -21,14 +21,20 @@ from avs_cli.sim.world import FLANGE_LINK, World
 def log_scene(world: World, scenario: Scenario) -> Scene:
     """The :class:`Scene` of a run in ``world`` (an open World)."""
     cam = scenario.camera
-    # the arm base sits at the world origin (see avs_cli.sim.world)
-    world_T_base = FrameTransform(WORLD_FRAME, BASE_FRAME, np.eye(4))
     return Scene(
         camera=CameraModel(K=world.intrinsics(), width_px=cam.width_px, height_px=cam.height_px),
-        static_transforms=(world_T_base, *camera_static_transforms(FLANGE_LINK, world.f_T_c())),
+        static_transforms=static_transforms(world),
         robot_description=world.urdf_text,
         template_px=int(scenario.tracker.template_px),
     )
+
+
+def static_transforms(world: World) -> tuple[FrameTransform, ...]:
+    """The fixed transforms of ``/tf_static`` as the camera sits on its mount now (a camera
+    bump moves it: the run logs them again at the bump)."""
+    # the arm base sits at the world origin (see avs_cli.sim.world)
+    world_T_base = FrameTransform(WORLD_FRAME, BASE_FRAME, np.eye(4))
+    return (world_T_base, *camera_static_transforms(FLANGE_LINK, world.f_T_c()))
 
 
 def link_transforms(world: World) -> tuple[FrameTransform, ...]:

@@ -260,6 +260,8 @@ class Injected:
     occluded_markers: tuple[int, ...]
     #: no image reached the servo at this tick (the image returned is the last delivered one)
     frame_skipped: bool = False
+    #: a camera bump moved the camera on its mount at this tick (before it rendered)
+    camera_bumped: bool = False
 
 
 class FaultedWorld(Protocol):
@@ -292,10 +294,12 @@ class FaultInjector:
         t = k * self.period_s
         active: list[str] = []
         level: list[float] = []
+        bumped = False
         for i, f in enumerate(self.faults):
             if isinstance(f, CameraBump) and t >= f.window.start_s and i not in self._bumped:
                 world.bump_camera(f.c_T_bumped)
                 self._bumped.add(i)
+                bumped = True
         image = render()
         occluded: list[int] = []
         for i, f in enumerate(self.faults):
@@ -322,7 +326,8 @@ class FaultInjector:
                 active.append(f"{f.kind}[{i}]")
                 level.append(strength)
         image, age, repeated, skipped = self._transport(k, t, image, active, level)
-        injected = Injected(k, tuple(active), tuple(level), age, repeated, tuple(sorted(set(occluded))), skipped)
+        injected = Injected(k, tuple(active), tuple(level), age, repeated, tuple(sorted(set(occluded))), skipped,
+                            bumped)
         return image, injected
 
     def command(self, t_s: float, increment_rad: np.ndarray) -> tuple[np.ndarray, list[str]]:

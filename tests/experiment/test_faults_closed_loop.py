@@ -167,9 +167,10 @@ def test_a_skipped_frame_is_on_the_fault_topic_with_the_held_images_age(runs):
         active = [deserialize(m.data, "avs_msgs/msg/FaultState")
                   for _, _, m in make_reader(f).iter_messages(topics=["/faults/active"])]
     steps = {t.servo.step: t.servo for t in ticks(result)}
-    skipped = [m for m in active if steps[m.step].skip_reason == NO_FRAME]
-    assert skipped and all(not m.frame_repeated and m.image_age_ticks >= 1 for m in skipped)
-    assert all(m.image_age_ticks == 0 for m in active if steps[m.step].skip_reason != NO_FRAME)
+    skipped = [m for m in active if m.frame_skipped]
+    assert skipped and [m.step for m in skipped] == [k for k, st in steps.items() if st.skip_reason == NO_FRAME]
+    assert all(not m.frame_repeated and m.image_age_ticks >= 1 for m in skipped)
+    assert all(m.image_age_ticks == 0 for m in active if not m.frame_skipped)
 
 
 def test_a_stuck_joint_does_not_move_while_stuck(runs):
@@ -245,3 +246,61 @@ def test_on_a_run_where_nothing_goes_wrong_the_recovery_defaults_leave_every_ste
     for x, y in zip(steps_a, steps_b, strict=True):
         for name in ("points", "affine", "J_a_hat", "J_x_hat", "command", "command_applied", "tracker_scores"):
             assert np.asarray(getattr(x, name)).tobytes() == np.asarray(getattr(y, name)).tobytes(), (x.step, name)
+
+
+def _tf_static_messages(log_path, fmt):
+    """(stamp_ns, {child frame: (parent frame, parent_T_child)}) of every /tf_static message,
+    read with the standard readers: mcap_ros2 for MCAP, rosbags' AnyReader for the bags."""
+    from avs_cli.geometry import rotation_from_quaternion
+
+    def as_dict(msg):
+        out = {}
+        for tf in msg.transforms:
+            T = np.eye(4)
+            r, p = tf.transform.rotation, tf.transform.translation
+            T[:3, :3] = rotation_from_quaternion(np.array([r.x, r.y, r.z, r.w]))
+            T[:3, 3] = (p.x, p.y, p.z)
+            out[tf.child_frame_id] = (tf.header.frame_id, T)
+        return out
+
+    if fmt == "mcap":
+        from mcap_ros2.decoder import DecoderFactory
+
+        with open(log_path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            return [(m.log_time, as_dict(msg)) for _, _, m, msg in reader.iter_decoded_messages(topics=["/tf_static"])]
+    from rosbags.highlevel import AnyReader
+
+    from avs_cli.logio.convert import typestore
+
+    with AnyReader([log_path], default_typestore=typestore()) as reader:
+        conns = [c for c in reader.connections if c.topic == "/tf_static"]
+        return [(t, as_dict(reader.deserialize(raw, c.msgtype))) for c, t, raw in reader.messages(connections=conns)]
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "rosbag2", "rosbag1"])
+def test_after_a_camera_bump_the_logs_tf_static_shows_the_moved_mount(runs, fmt):
+    from avs_cli.logio.convert import CAMERA_FRAME, CAMERA_LINK_FRAME, LINK_R_OPTICAL
+    from avs_cli.sim.faults import bump_transform
+
+    result = runs("bump", f"log.format={fmt}")
+    (t0, built), (t1, bumped) = _tf_static_messages(result.log_path, fmt)
+    stamps = [t.stamp_ns for t in ticks(result)]
+    bump_tick = int(np.ceil(1.0 / PERIOD_S - 1e-9))  # at_s: 1.0, the first tick at or after it
+    assert t0 == stamps[0] and t1 == stamps[bump_tick]
+    link_T_optical = np.eye(4)
+    link_T_optical[:3, :3] = LINK_R_OPTICAL
+    B = bump_transform((0.003, 0.0, 0.0), (0.0, 0.3, 0.0))  # c_T_c' of the scenario's bump
+    parent, f_T_link = built[CAMERA_LINK_FRAME]
+    assert bumped[CAMERA_LINK_FRAME][0] == parent
+    expected = f_T_link @ link_T_optical @ B @ link_T_optical.T  # f_T_c' = f_T_c B
+    np.testing.assert_allclose(bumped[CAMERA_LINK_FRAME][1], expected, atol=1e-9)
+    assert not np.allclose(bumped[CAMERA_LINK_FRAME][1], f_T_link, atol=1e-6)
+    assert bumped.keys() == built.keys()  # the whole static tree again, the rest unchanged
+    for child in built.keys() - {CAMERA_LINK_FRAME}:
+        np.testing.assert_allclose(bumped[child][1], built[child][1], atol=1e-12)
+    assert CAMERA_FRAME in bumped
+
+
+def test_a_run_without_a_bump_logs_tf_static_once(runs):
+    assert len(_tf_static_messages(runs("marker").log_path, "mcap")) == 1
