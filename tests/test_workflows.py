@@ -1,5 +1,5 @@
 """The GitHub workflows say what the project runs: their avs command lines plan without error,
-and the weekly study's matrix is the study's sections, so neither can drift from the code."""
+and the nightly jobs hold within their time, so neither can drift from the code."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ from pathlib import Path
 
 import yaml
 
-from avs_cli.experiment.study import SECTIONS
 from avs_cli.experiment.sweep import plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,7 +34,7 @@ def test_the_nightly_batch_plans_and_leaves_the_study_to_its_own_workflow(monkey
     assert not any("study" in Path(r.source).parts for r in nightly.runs)
     # the nightly job's 180 minutes hold it: at most 200 paper runs' work (one is ~13 s of one core)
     assert paper_runs(nightly.runs) < 200
-    assert paper_runs(plan(targets).runs) - paper_runs(nightly.runs) > 300  # the weekly study's
+    assert paper_runs(plan(targets).runs) - paper_runs(nightly.runs) > 300  # the study job's
 
 
 def paper_runs(runs) -> float:
@@ -48,11 +47,7 @@ def paper_runs(runs) -> float:
     return total
 
 
-def test_the_weekly_study_runs_every_section_and_writes_the_page_from_them():
-    doc = yaml.safe_load((WORKFLOWS / "study.yml").read_text())
-    assert doc["jobs"]["section"]["strategy"]["matrix"]["section"] == [s for s, _, _ in SECTIONS]
-    assert doc["jobs"]["section"]["timeout-minutes"] <= 360  # a hosted runner's limit
-    steps = _steps("study.yml")
-    assert ["avs", "study", "--only", "${{", "matrix.section", "}}", "--quiet"] in _avs_lines(steps["section"])
-    assert ["avs", "study", "--reuse"] in _avs_lines(steps["page"])
-    assert doc["jobs"]["page"]["needs"] == "section"
+def test_the_study_job_regenerates_the_page_and_compares_it():
+    doc = yaml.safe_load((WORKFLOWS / "experiments.yml").read_text())
+    assert doc["jobs"]["study"]["timeout-minutes"] <= 180
+    assert ["avs", "study", "--check", "--quiet"] in _avs_lines(_steps("experiments.yml")["study"])

@@ -1,9 +1,9 @@
 name: experiments
 
-# Every scenario under scenarios/ with its `expect:` block, as one batch (the study's ~400 runs
-# are left to the weekly study workflow, study.yml), and the published
-# claims page regenerated and compared with the committed one. Fails on a broken expectation
-# or a stale page; the batch's logs, index and JUnit report are kept as artifacts.
+# Every scenario under scenarios/ with its `expect:` block, as one batch (the study's sweeps in
+# a job of their own), and the published claims and study pages regenerated and compared with
+# the committed ones. Fails on a broken expectation or a stale page; the batch's logs, index and
+# JUnit report are kept as artifacts.
 on:
   push:
     branches: [main]
@@ -54,5 +54,38 @@ jobs:
         with:
           name: experiments-results-${{ github.run_id }}
           path: results/
+          if-no-files-found: warn
+          retention-days: 14
+
+  study:
+    # the study's ~400 runs (about 375 paper runs of work: ~25 min on 4 cores, ~50 on 2),
+    # regenerated and compared with the committed results/study/README.md, beside the batch
+    runs-on: ubuntu-latest
+    timeout-minutes: 180
+    steps:
+      - uses: actions/checkout@v4
+      - uses: actions/setup-python@v5
+        with:
+          python-version: "3.12"
+          cache: pip
+          cache-dependency-path: pyproject.toml
+      - name: Install
+        run: |
+          python -m pip install --upgrade pip
+          pip install -e '.[test]'
+      - name: Study page is up to date
+        run: |
+          if [ -f results/study/README.md ]; then
+            avs study --check --quiet
+          else
+            echo "::warning::no results/study/README.md committed yet: made one to download, checked nothing"
+            avs study --quiet --out results/study-check-first
+          fi
+      - name: Keep the regenerated page
+        if: success() || failure()
+        uses: actions/upload-artifact@v4
+        with:
+          name: study-check-${{ github.run_id }}
+          path: results/study-check-*/
           if-no-files-found: warn
           retention-days: 14

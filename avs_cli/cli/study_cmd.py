@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import datetime as dt
+import shutil
 from pathlib import Path
 from typing import Annotated
 
@@ -29,6 +31,10 @@ def study_command(
     executor: ExecutorOption = "local",
     scheduler: SchedulerOption = None,
     reuse: Annotated[bool, typer.Option("--reuse", help="Rebuild the page from OUT/runs/ without re-running.")] = False,
+    check: Annotated[bool, typer.Option(
+        "--check", help="Run the study into a scratch folder under results/ and exit 1 if its page says anything "
+                        "else than OUT/README.md: other text, or a number off by more than one unit of its last "
+                        "printed digit (what CI's experiments workflow runs).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No per-run lines.")] = False,
 ) -> None:
     """The study of issue 12: central case, fair baselines, the null-space task, adaptation,
@@ -36,6 +42,7 @@ def study_command(
     with tables (mean ± std, worst seed), figures and the fingerprint. Run it from the
     repository root."""
     from avs_cli.experiment.executor import make_executor  # lazy (see avs_cli.cli)
+    from avs_cli.experiment.page_check import page_differences
     from avs_cli.experiment.study import SECTIONS, make_study_page
 
     known = [s for s, _, _ in SECTIONS]
@@ -49,10 +56,28 @@ def study_command(
                   f"s{row['seed']}: {row['status']}, {row['wall_s']:.1f} s", flush=True)
 
     kind = "dask" if scheduler is not None else executor
+    target = out_dir
+    if check:
+        if reuse or only:
+            raise typer.BadParameter("--check runs the whole study afresh: leave out --reuse and --only")
+        if not (out_dir / "README.md").is_file():
+            raise typer.BadParameter(f"--check: there is no {out_dir / 'README.md'} to compare with; "
+                                     f"make it with `{COMMAND}`")
+        target = Path("results") / f"study-check-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     if reuse:
-        page = make_study_page(study_dir, out_dir, None, reduced, reuse=True, command=COMMAND, only=only or ())
+        page = make_study_page(study_dir, target, None, reduced, reuse=True, command=COMMAND, only=only or ())
     else:
         with make_executor(kind, jobs, scheduler) as engine:
-            page = make_study_page(study_dir, out_dir, engine, reduced, command=COMMAND, only=only or (),
+            page = make_study_page(study_dir, target, engine, reduced, command=COMMAND, only=only or (),
                                    on_finish=finished)
     out.print(f"page: {page}")
+    if check:
+        differences = page_differences((out_dir / "README.md").read_text(), page.read_text())
+        if differences:
+            for line in differences[:40]:
+                out.print(line)
+            out.print(f"{out_dir / 'README.md'} differs from what today's code makes: regenerate it with "
+                      f"`{COMMAND}` and commit it with its figures (fresh copy: {page.parent})")
+            raise typer.Exit(1)
+        out.print(f"{out_dir / 'README.md'} is what today's code makes")
+        shutil.rmtree(target / "runs", ignore_errors=True)

@@ -71,3 +71,11 @@ def test_avs_study_refuses_an_unknown_section_and_a_missing_sweep_in_one_line(tm
     result = CliRunner().invoke(app, ["study", "--sweeps", str(tmp_path), "--only", "central", "--reuse",
                                       "--out", str(tmp_path / "o")])
     assert "central.yaml" in one_line_error(result)
+
+
+def test_avs_study_check_needs_a_committed_page_and_the_whole_study(tmp_path):
+    result = CliRunner().invoke(app, ["study", "--check", "--out", str(tmp_path / "none")])
+    assert "there is no" in one_line_error(result) and "README.md to compare with" in one_line_error(result)
+    for extra in (["--reuse"], ["--only", "central"]):
+        result = CliRunner().invoke(app, ["study", "--check", *extra, "--out", str(tmp_path / "o")])
+        assert "--check runs the whole study afresh" in one_line_error(result)
