@@ -35,6 +35,7 @@ from avs_cli.logio.convert import (
 )
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
+from avs_cli.logio.unwire import MessageDecoder
 
 #: The file that makes a directory a ROS 2 bag.
 ROSBAG2_METADATA: Final = "metadata.yaml"
@@ -81,6 +82,28 @@ def _deserialize(reader: AnyReader, path: Path, data: bytes, topic: str, msgtype
         raise LogError(f"{path}: cannot decode a {msgtype} message on {topic}: {error}") from error
 
 
+class _BagDecoders:
+    """One :class:`~avs_cli.logio.unwire.MessageDecoder` per topic of an open bag (a topic's
+    messages share their layouts), each falling back to the bag's own deserialiser."""
+
+    def __init__(self, reader: AnyReader, path: Path) -> None:
+        self._reader = reader
+        self._path = path
+        self._decoders: dict[str, MessageDecoder] = {}
+
+    def __call__(self, data: bytes, topic: str, msgtype: str) -> Any:
+        decoder = self._decoders.get(topic)
+        if decoder is None:
+            reader, path = self._reader, self._path
+
+            def fallback(raw: bytes | memoryview, typename: str) -> Any:
+                return _deserialize(reader, path, bytes(raw), topic, typename)
+
+            decoder = MessageDecoder(reader.typestore, fallback, ros1=not reader.is2)
+            self._decoders[topic] = decoder
+        return decoder(data, msgtype)
+
+
 def read_bag_ticks(path: Path) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
     """Every whole tick of the bag, in time order, with its messages as the bag holds them
     (see :func:`avs_cli.logio.reader.read_recorded_ticks`)."""
@@ -95,6 +118,7 @@ def read_bag_ticks(path: Path) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
                 )
         pending: dict[int, dict[str, Any]] = {}
         raw: dict[int, list[Serialized]] = {}
+        decode = _BagDecoders(reader, path)
         for connection, stamp_ns, data in reader.messages(connections=connections):
             topic = connection.topic
             message = Serialized(topic, connection.msgtype, data, stamp_ns)
@@ -102,7 +126,7 @@ def read_bag_ticks(path: Path) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
             if topic not in REQUIRED_TICK_TOPICS:
                 continue
             parts = pending.setdefault(stamp_ns, {})
-            parts[topic] = _deserialize(reader, path, data, topic, connection.msgtype)
+            parts[topic] = decode(data, topic, connection.msgtype)
             if len(parts) == len(REQUIRED_TICK_TOPICS):
                 del pending[stamp_ns]
                 yield tick_from_messages(stamp_ns, parts), tuple(raw.pop(stamp_ns))
@@ -125,8 +149,9 @@ def read_bag_steps(path: Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
                 )
         if not connections:
             return  # AnyReader.messages reads every topic when given none
+        decode = _BagDecoders(reader, path)
         for connection, stamp_ns, data in reader.messages(connections=connections):
-            decoded = _deserialize(reader, path, data, topic, connection.msgtype)
+            decoded = decode(data, topic, connection.msgtype)
             yield stamp_ns, servo_step_from_message(decoded)
 
 

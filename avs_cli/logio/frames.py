@@ -32,7 +32,9 @@ from avs_cli.logio.convert import (
     TOPIC_SERVO_STEP,
     deserialize,
     servo_step_from_message,
+    typestore,
 )
+from avs_cli.logio.unwire import MessageDecoder
 
 #: The topics a frame decodes; the other tick topics are only counted.
 FRAME_TOPICS: Final = frozenset({TOPIC_IMAGE, TOPIC_SERVO_STEP})
@@ -66,6 +68,7 @@ def read_servo_frames(path: str | Path) -> Iterator[ServoFrame]:
         for tick in reader.read_ticks(path):
             yield ServoFrame(tick.stamp_ns, tick.image, tick.servo, tick.controlled_joints)
         return
+    decode = MessageDecoder(typestore(), deserialize)
     with reader._RecordScan(reader._mcap_file(path)) as scan:
         seen: dict[int, set[str]] = {}
         decoded: dict[int, dict[str, Any]] = {}
@@ -83,7 +86,7 @@ def read_servo_frames(path: str | Path) -> Iterator[ServoFrame]:
             topics = seen.setdefault(stamp, set())
             topics.add(topic)
             if topic in FRAME_TOPICS:
-                decoded.setdefault(stamp, {})[topic] = deserialize(message.data, expected)
+                decoded.setdefault(stamp, {})[topic] = decode(message.data, expected)
             if len(topics) == len(REQUIRED_TICK_TOPICS):
                 del seen[stamp]
                 parts = decoded.pop(stamp)

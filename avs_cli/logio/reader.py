@@ -56,10 +56,12 @@ from avs_cli.logio.convert import (
     deserialize,
     servo_step_from_message,
     tick_from_messages,
+    typestore,
 )
 from avs_cli.logio.mcap_sink import METADATA_NAME
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
+from avs_cli.logio.unwire import MessageDecoder
 
 MAGIC: Final = b"\x89MCAP0\r\n"
 #: The first line of every ROS 1 bag (format 2.0).
@@ -526,6 +528,7 @@ def read_recorded_ticks(path: str | Path, complete: bool = False) -> Iterator[Re
     mcap_path = _mcap_file(path)
     on_damage = _refuse_damage(Path(path)) if complete else None
     lost = _LostTicks(Path(path))
+    decode = MessageDecoder(typestore(), deserialize)
     with _RecordScan(mcap_path, on_damage) as scan:
         pending: dict[int, dict[str, Any]] = {}
         raw: dict[int, list[Serialized]] = {}
@@ -549,7 +552,7 @@ def read_recorded_ticks(path: str | Path, complete: bool = False) -> Iterator[Re
             if topic not in REQUIRED_TICK_TOPICS:
                 continue
             parts = pending.setdefault(stamp, {})
-            parts[topic] = deserialize(message.data, expected)
+            parts[topic] = decode(message.data, expected)
             if len(parts) == len(REQUIRED_TICK_TOPICS):
                 del pending[stamp]
                 tick = tick_from_messages(stamp, parts)
@@ -572,6 +575,7 @@ def read_steps(path: str | Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
     if _is_bag(path):
         yield from bag_reader.read_bag_steps(Path(path), topic)
         return
+    decode = MessageDecoder(typestore(), deserialize)
     with _RecordScan(_mcap_file(path)) as scan:
         for channel, schema_name, message in scan.messages():
             if channel.topic != topic:
@@ -581,7 +585,7 @@ def read_steps(path: str | Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
                     f"{scan.path}: topic {topic} has type {schema_name!r},"
                     f" expected {SERVO_STEP_TYPE}"
                 )
-            decoded = deserialize(message.data, SERVO_STEP_TYPE)
+            decoded = decode(message.data, SERVO_STEP_TYPE)
             yield message.log_time, servo_step_from_message(decoded)
 
 
