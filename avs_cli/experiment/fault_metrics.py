@@ -58,6 +58,7 @@ def fault_summary(trace: Trace, scenario: Scenario, outcome: str) -> dict:
     lost = trace.lost.any(axis=1) if trace.lost.size else np.zeros(t.size, bool)
     status = trace.status if trace.status.size else np.zeros((t.size, 0), np.uint8)
     stopped = trace.stopped if trace.stopped.size else np.zeros(t.size, bool)
+    no_frame = trace.no_frame if trace.no_frame.size else np.zeros(t.size, bool)
     held_all = ~lost
     first_stop = _first(stopped)
     safe_stop = {
@@ -71,7 +72,9 @@ def fault_summary(trace: Trace, scenario: Scenario, outcome: str) -> dict:
         "lost_score_ticks": int(np.any(status == TRACK_LOST_SCORE, axis=1).sum()),
         "lost_jump_ticks": int(np.any(status == TRACK_LOST_JUMP, axis=1).sum()),
         "reacquisitions": int((status == TRACK_REACQUIRED).sum()),
-        "hold_ticks": int((zero & ~stopped & lost).sum()) if scenario.recovery.monitor.enabled else 0,
+        # a skipped frame's zero command is the camera's doing, not a hold of the monitor's
+        "hold_ticks": int((zero & ~stopped & lost & ~no_frame).sum()) if scenario.recovery.monitor.enabled else 0,
+        "no_frame_ticks": int(no_frame.sum()),
         "nonfinite_commands": int((~finite).sum()),
     }
     items = []

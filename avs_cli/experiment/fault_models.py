@@ -225,6 +225,7 @@ for _name, _unit, _meaning in (
     ("recovery.lost_jump_ticks", "count", "ticks with a template lost by a jump (consistency)"),
     ("recovery.reacquisitions", "count", "templates found again after a loss"),
     ("recovery.hold_ticks", "count", "ticks whose command the monitor held at zero"),
+    ("recovery.no_frame_ticks", "count", "ticks the camera skipped (drop_frames mode: skip): no image, no command"),
     ("recovery.nonfinite_commands", "count", "ticks with a NaN or infinite command"),
     ("faults.count", "count", "faults injected"),
     ("faults.detected", "bool", "a lost template was detected in some fault's window (+ 1 s)"),

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from avs_cli.core.step import NO_FRAME
 from avs_cli.logio.records import Tick
 
 
@@ -42,6 +43,7 @@ class TraceBuilder:
         r["status"].append(np.asarray(s.tracker_status, np.uint8))
         r["stopped"].append(s.safe_stop_reason != "")
         r["stop_reason"].append(s.safe_stop_reason)
+        r["no_frame"].append(s.skip_reason == NO_FRAME)
         self._faults.append(tuple(tick.faults.active) if tick.faults is not None else ())
 
     def build(self) -> Trace:
@@ -61,6 +63,7 @@ class Trace:
     FIELDS = (
         "t_s", "affine", "point_error_px", "command", "command_applied", "clipped", "lost",
         "scores", "J_a_err", "J_x_err", "J_a_norm", "J_x_norm", "status", "stopped", "stop_reason",
+        "no_frame",
     )
 
     t_s: np.ndarray
@@ -80,6 +83,8 @@ class Trace:
     #: (K,) the monitor had stopped the arm; (K,) its reason ("" while running)
     stopped: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     stop_reason: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
+    #: (K,) no image reached the servo (a skipped frame: no command, no update)
+    no_frame: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     #: per tick, the faults active there (empty tuples without faults)
     faults: tuple[tuple[str, ...], ...] = ()
 

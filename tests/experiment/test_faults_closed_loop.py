@@ -144,9 +144,11 @@ def test_dropped_frames_and_latency_say_how_old_the_image_was(runs):
 
 
 def test_a_skipped_frame_sends_no_command_and_leaves_the_estimate_alone(runs):
-    steps = [t.servo for t in ticks(runs("skip"))]
+    result = runs("skip")
+    steps = [t.servo for t in ticks(result)]
     skipped = [k for k, st in enumerate(steps) if st.skip_reason == NO_FRAME]
     assert 0.15 < len(skipped) / len(steps) < 0.45 and 0 not in skipped
+    assert result.summary["recovery"]["no_frame_ticks"] == len(skipped)
     for k in skipped:
         st, before = steps[k], steps[k - 1]
         assert st.estimator_skipped and not np.any(st.command) and not np.any(st.command_applied)
