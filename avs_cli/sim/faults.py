@@ -240,10 +240,10 @@ class NoiseBank:
         height, width = self.shape
         stride = int(self._rng.integers(width, 2 * width))
         offset = int(self._rng.integers(self._count - (height - 1) * stride - width + 1))
-        # the view's last sample is offset + (H - 1)·stride + W - 1 <= L - 1: inside the stream
-        view = {"shape": (height, width), "strides": (stride, 1), "writeable": False}
-        plus = np.lib.stride_tricks.as_strided(self._plus[offset:], **view)
-        minus = np.lib.stride_tricks.as_strided(self._minus[offset:], **view)
+        # views (numpy checks they lie inside the stream: the last sample is offset +
+        # (H - 1)·stride + W - 1 <= L - 1); the constructor, as it costs a tenth of as_strided
+        plus = np.ndarray((height, width), np.uint8, self._plus, offset, (stride, 1))
+        minus = np.ndarray((height, width), np.uint8, self._minus, offset, (stride, 1))
         out = cv2.add(image, plus)  # uint8 arithmetic saturates at 0 and 255
         return cv2.subtract(out, minus, dst=out)
 
