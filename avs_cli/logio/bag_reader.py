@@ -104,9 +104,10 @@ class _BagDecoders:
         return decoder(data, msgtype)
 
 
-def read_bag_ticks(path: Path) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
+def read_bag_ticks(path: Path, keep_messages: bool = True) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
     """Every whole tick of the bag, in time order, with its messages as the bag holds them
-    (see :func:`avs_cli.logio.reader.read_recorded_ticks`)."""
+    (see :func:`avs_cli.logio.reader.read_recorded_ticks`); without ``keep_messages`` only
+    the topics a Tick is rebuilt from are read, and the messages are ()."""
     with open_bag(path) as reader:
         connections = [c for c in reader.connections if c.topic in TICK_TOPICS]
         for connection in connections:
@@ -116,20 +117,24 @@ def read_bag_ticks(path: Path) -> Iterator[tuple[Tick, tuple[Serialized, ...]]]:
                     f"{path}: topic {connection.topic} has type {connection.msgtype!r},"
                     f" expected {expected}"
                 )
+        if not keep_messages:
+            connections = [c for c in connections if c.topic in REQUIRED_TICK_TOPICS]
+            if not connections:
+                return  # AnyReader.messages reads every topic when given none
         pending: dict[int, dict[str, Any]] = {}
         raw: dict[int, list[Serialized]] = {}
         decode = _BagDecoders(reader, path)
         for connection, stamp_ns, data in reader.messages(connections=connections):
             topic = connection.topic
-            message = Serialized(topic, connection.msgtype, data, stamp_ns)
-            raw.setdefault(stamp_ns, []).append(message)
+            if keep_messages:
+                raw.setdefault(stamp_ns, []).append(Serialized(topic, connection.msgtype, data, stamp_ns))
             if topic not in REQUIRED_TICK_TOPICS:
                 continue
             parts = pending.setdefault(stamp_ns, {})
             parts[topic] = decode(data, topic, connection.msgtype)
             if len(parts) == len(REQUIRED_TICK_TOPICS):
                 del pending[stamp_ns]
-                yield tick_from_messages(stamp_ns, parts), tuple(raw.pop(stamp_ns))
+                yield tick_from_messages(stamp_ns, parts), tuple(raw.pop(stamp_ns, ()))
         if pending:
             stamp, parts = next(iter(pending.items()))
             missing = ", ".join(sorted(REQUIRED_TICK_TOPICS - parts.keys()))

@@ -238,10 +238,11 @@ class _RecordScan:
                         f" {position}: {error}"
                     ) from error
             for record in records:
-                if isinstance(record, Schema):
-                    self.schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    self.channels[record.id] = record
+                if type(record) is not Message:  # most records are; the check is per record
+                    if isinstance(record, Schema):
+                        self.schemas[record.id] = record
+                    elif isinstance(record, Channel):
+                        self.channels[record.id] = record
                 yield record
 
     def _check_data_section_crc(self, body: bytes, crc: int) -> None:
@@ -259,8 +260,16 @@ class _RecordScan:
 
     def messages(self) -> Iterator[tuple[Channel, str, Message]]:
         """(channel, schema name, message) for every message, in file order."""
+        # (channel, schema name) per channel id, forgotten whenever a schema or channel record
+        # comes by (one may redefine what an id means)
+        known: dict[int, tuple[Channel, str]] = {}
         for record in self.records():
-            if isinstance(record, Message):
+            if type(record) is not Message and not isinstance(record, Message):
+                if isinstance(record, Schema | Channel):
+                    known.clear()
+                continue
+            entry = known.get(record.channel_id)
+            if entry is None:
                 channel = self.channels.get(record.channel_id)
                 if channel is None:
                     raise LogError(
@@ -268,7 +277,8 @@ class _RecordScan:
                         " before its channel record"
                     )
                 schema = self.schemas.get(channel.schema_id)
-                yield channel, schema.name if schema is not None else "", record
+                entry = known[record.channel_id] = (channel, schema.name if schema is not None else "")
+            yield entry[0], entry[1], record
 
 
 _PARSED: Final[dict[int, type]] = {
@@ -289,6 +299,7 @@ _MESSAGE_HEAD: Final = struct.Struct("<HIQQ")
 #: chunk; shorter ones are copied, so a kept step record doesn't keep its whole chunk alive.
 _VIEW_MIN_BYTES: Final = 64 * 1024
 _ZSTD: Final = zstandard.ZstdDecompressor()
+_OP_MESSAGE: Final = int(Opcode.MESSAGE)
 
 
 def _parse(opcode: int, body: bytes | memoryview) -> object:
@@ -361,22 +372,32 @@ def _chunk_records(body: bytes) -> list[object]:
     view = memoryview(data)
     records: list[object] = []
     position = 0
-    while position < len(view):
-        if position + _PREFIX.size > len(view):
+    size = len(view)
+    # The loop below runs once per message (ten per tick): _message inlined, the constants
+    # and the unpackers bound to locals (an Opcode member is an enum attribute lookup).
+    prefix, prefix_size = _PREFIX.unpack_from, _PREFIX.size
+    head, head_size = _MESSAGE_HEAD.unpack_from, _MESSAGE_HEAD.size
+    append = records.append
+    while position < size:
+        if position + prefix_size > size:
             raise corrupt("ends inside a record header")
-        opcode, length = _PREFIX.unpack_from(view, position)
-        position += _PREFIX.size
-        if position + length > len(view):
+        opcode, length = prefix(view, position)
+        position += prefix_size
+        end = position + length
+        if end > size:
             raise corrupt("holds a record that runs past the chunk's end")
         try:
-            if opcode == Opcode.MESSAGE:
-                message = _message(view, position, length)
-                if not start_ns <= message.log_time <= end_ns:
+            if opcode == _OP_MESSAGE:
+                channel_id, sequence, log_time, publish_time = head(view, position)
+                if not start_ns <= log_time <= end_ns:
                     raise corrupt(
-                        f"holds a message at log time {message.log_time} ns, outside the chunk's"
+                        f"holds a message at log time {log_time} ns, outside the chunk's"
                         f" {start_ns}-{end_ns} ns"
                     )
-                records.append(message)
+                payload: bytes | memoryview = view[position + head_size : end]
+                if end - position - head_size < _VIEW_MIN_BYTES:
+                    payload = bytes(payload)
+                append(Message(channel_id, log_time, payload, publish_time, sequence))  # type: ignore[arg-type]
             elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
                 records.append(_parse(opcode, view[position : position + length]))
         except (McapError, ValueError, struct.error, UnicodeDecodeError) as error:
@@ -462,7 +483,7 @@ def read_ticks(path: str | Path, complete: bool = False) -> Iterator[Tick]:
     lost, or, with ``complete``, ends the read with a LogError. Arrays in the ticks are
     read-only views on the message bytes.
     """
-    for recorded in read_recorded_ticks(path, complete):
+    for recorded in _read_ticks(path, complete, keep_messages=False):
         yield recorded.tick
 
 
@@ -521,8 +542,14 @@ class _LostTicks:
 
 def read_recorded_ticks(path: str | Path, complete: bool = False) -> Iterator[RecordedTick]:
     """Every whole tick of the log with its recorded messages (see :func:`read_ticks`)."""
+    return _read_ticks(path, complete, keep_messages=True)
+
+
+def _read_ticks(path: str | Path, complete: bool, keep_messages: bool) -> Iterator[RecordedTick]:
+    """The ticks, with their recorded messages if ``keep_messages`` (else ``messages=()``:
+    :func:`read_ticks` does not collect what it would throw away)."""
     if _is_bag(path):
-        for tick, messages in bag_reader.read_bag_ticks(Path(path)):
+        for tick, messages in bag_reader.read_bag_ticks(Path(path), keep_messages):
             yield RecordedTick(tick, messages)
         return
     mcap_path = _mcap_file(path)
@@ -548,7 +575,8 @@ def read_recorded_ticks(path: str | Path, complete: bool = False) -> Iterator[Re
                     f"{scan.path}: topic {topic} has type {schema_name!r}, expected {expected}"
                 )
             stamp = message.log_time
-            raw.setdefault(stamp, []).append(Serialized(topic, expected, message.data, stamp))
+            if keep_messages:
+                raw.setdefault(stamp, []).append(Serialized(topic, expected, message.data, stamp))
             if topic not in REQUIRED_TICK_TOPICS:
                 continue
             parts = pending.setdefault(stamp, {})
@@ -557,7 +585,7 @@ def read_recorded_ticks(path: str | Path, complete: bool = False) -> Iterator[Re
                 del pending[stamp]
                 tick = tick_from_messages(stamp, parts)
                 lost.tick(scan, int(tick.servo.step))
-                yield RecordedTick(tick, tuple(raw.pop(stamp)))
+                yield RecordedTick(tick, tuple(raw.pop(stamp, ())))
         lost.end(scan)
         if pending and scan.has_footer() and not scan.damage:
             stamp, parts = next(iter(pending.items()))

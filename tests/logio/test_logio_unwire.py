@@ -111,8 +111,9 @@ def test_every_message_of_a_log_decodes_to_the_type_stores_message_without_falli
     assert {"/camera/image", "/joint_states", "/tf", "/avs/step", "/truth/step", "/faults/active"} <= topics
 
 
-def read_everything(path: Path) -> tuple[list[reader.RecordedTick], list[object], list[object]]:
+def read_everything(path: Path) -> tuple[list[Tick], list[reader.RecordedTick], list[object], list[object]]:
     return (
+        list(reader.read_ticks(path)),
         list(reader.read_recorded_ticks(path)),
         list(reader.read_steps(path, "/avs/step")),
         list(read_servo_frames(path)),
@@ -124,7 +125,9 @@ def test_the_readers_give_the_records_the_type_store_path_gives(logs, variant, m
     fast = read_everything(logs[variant])
     monkeypatch.setattr(unwire, "compile_plan", lambda *args, **kwargs: None)  # every message to rosbags
     slow = read_everything(logs[variant])
-    assert len(fast[0]) == len(ticks_with_everything())
+    assert len(fast[0]) == len(fast[1]) == len(ticks_with_everything())
+    assert [recorded.tick.stamp_ns for recorded in fast[1]] == [tick.stamp_ns for tick in fast[0]]
+    assert all(recorded.messages for recorded in fast[1])
     assert_same(fast, slow, variant)
 
 
