@@ -13,11 +13,23 @@ the median of N runs (default 3), ratios are measured in the same run. Rows (iss
   real time (>= 50x);
 - ``avs --help`` as a subprocess (<= 0.3 s);
 - ``avs replay LOG --rrd F`` as a subprocess (<= 3 s).
+
+With ``--reads`` it measures only the log-reading side, each row in fresh processes, as wall
+clock and CPU time (``time.process_time``; a subprocess's user + system time), medians of N,
+with the load average before and after: ``read_ticks``, ``read_recorded_ticks`` and
+``read_servo_frames`` over LOG and over copies of its ticks written as a ROS 2 bag (MCAP and
+sqlite3 storage) and a ROS 1 bag, then ``avs replay LOG --rrd F`` and ``avs reprocess LOG
+--no-log``. ``--against DIR`` runs every row also with the ``avs_cli`` package in DIR (e.g.
+``git archive REV avs_cli | tar -x -C DIR``) first on ``PYTHONPATH``, alternating with this
+tree round by round, and prints both and their ratio.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -117,10 +129,108 @@ def main(log: Path, out: Path, repeats: int) -> None:
     print(f"{'avs replay LOG --rrd F (subprocess)':>52}: {replay:7.2f} s  (target <= 3 s)")
 
 
+# -- --reads: the log-reading side, this tree against another ----------------------------
+
+#: The readers timed by --reads, by name.
+READERS = ("read_ticks", "read_recorded_ticks", "read_servo_frames")
+#: (label, format, rosbag2 storage, name) of the copies of LOG the readers are timed on too.
+COPIES = (("ROS 2 bag (mcap)", "rosbag2", "mcap", "copy_rosbag2"),
+          ("ROS 2 bag (sqlite3)", "rosbag2", "sqlite3", "copy_rosbag2_sqlite3"),
+          ("ROS 1 bag", "rosbag1", "mcap", "copy.bag"))
+
+
+def write_copies(log: Path, folder: Path) -> dict[str, Path]:
+    """LOG's ticks written by this tree's sinks in every other format (without the scene)."""
+    from avs_cli.logio.reader import read_metadata, read_ticks
+    from avs_cli.logio.sinks import open_sink
+
+    metadata = read_metadata(log)
+    paths = {"MCAP (the log)": log}
+    for label, fmt, storage, name in COPIES:
+        paths[label] = folder / name
+        with open_sink(fmt, paths[label], metadata, storage) as sink:  # type: ignore[arg-type]
+            for tick in read_ticks(log):
+                sink.write(tick)
+    return paths
+
+
+def one_read(reader_name: str, path: Path) -> None:
+    """(inner) Print [ticks, wall s, CPU s] of one pass of ``reader_name`` over ``path``."""
+    from avs_cli.logio import frames, reader
+
+    fn = getattr(frames if reader_name == "read_servo_frames" else reader, reader_name)
+    wall, cpu = time.perf_counter(), time.process_time()
+    ticks = sum(1 for _ in fn(path))
+    print(json.dumps([ticks, time.perf_counter() - wall, time.process_time() - cpu]))
+
+
+def in_tree(tree: Path | None, args: list[str]) -> tuple[str, float, float]:
+    """Run ``args`` with ``tree``'s avs_cli first on the path (None: this tree); (stdout, wall
+    s, the child's CPU s)."""
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), env.get("PYTHONPATH", "")])
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    done = subprocess.run(args, check=True, capture_output=True, text=True, env=env, cwd=tempfile.gettempdir())
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return done.stdout, wall, cpu
+
+
+def reads_main(log: Path, out: Path, repeats: int, against: Path | None) -> None:
+    trees: dict[str, Path | None] = {"this tree": None}
+    if against is not None:
+        trees = {"against": against.resolve(), "this tree": None}
+    load = os.getloadavg()
+    print(f"{log.name}; medians of {repeats} fresh processes per row; load average {load[0]:.2f} {load[1]:.2f}")
+    paths = write_copies(log, out)
+    script = str(Path(__file__).resolve())
+    counter = iter(range(10**6))
+    rows: list[tuple[str, list[str] | Callable[[], list[str]]]] = []
+    for label, path in paths.items():
+        for name in READERS:
+            rows.append((f"{name} {label}", [sys.executable, script, "--one-read", name, str(path)]))
+    rows.append(("avs replay LOG --rrd F",
+                 lambda: [str(AVS), "replay", str(log), "--rrd", str(out / f"r{next(counter)}.rrd")]))
+    rows.append(("avs reprocess LOG --no-log",
+                 lambda: [str(AVS), "reprocess", str(log), "--no-log", "-q", "--out", str(out / f"p{next(counter)}")]))
+    print(f"{'row':>40} " + " ".join(f"{tree:>32}" for tree in trees) + ("     ratio" if against else ""))
+    for row, command in rows:
+        walls: dict[str, list[float]] = {tree: [] for tree in trees}
+        cpus: dict[str, list[float]] = {tree: [] for tree in trees}
+        ticks = 0
+        for _ in range(repeats):
+            for tree_name, tree in trees.items():  # alternating, round by round
+                args = command() if callable(command) else command
+                stdout, wall, cpu = in_tree(tree, args)
+                if args[1] == script:  # the inner reader's own clocks, without start-up
+                    ticks, wall, cpu = json.loads(stdout.splitlines()[-1])
+                walls[tree_name].append(wall)
+                cpus[tree_name].append(cpu)
+        cells = []
+        for tree_name in trees:
+            wall, cpu = statistics.median(walls[tree_name]), statistics.median(cpus[tree_name])
+            rate = f" {ticks / wall:6.0f}/s" if ticks else " " * 9
+            cells.append(f"{wall:6.3f} s (CPU {cpu:6.3f} s){rate}")
+        ratio = ""
+        if against is not None:
+            ratio = f"  {statistics.median(walls['this tree']) / statistics.median(walls['against']):5.2f}x"
+        print(f"{row:>40} " + " ".join(f"{cell:>32}" for cell in cells) + ratio)
+    load = os.getloadavg()
+    print(f"load average at the end {load[0]:.2f} {load[1]:.2f}")
+
+
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--one-read"]:
+        one_read(sys.argv[2], Path(sys.argv[3]))
+        sys.exit(0)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("log", nargs="?", type=Path)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--reads", action="store_true", help="only the log-reading rows (see the docstring)")
+    parser.add_argument("--against", type=Path, help="with --reads: a folder holding another avs_cli to compare")
     options = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         source = options.log
@@ -130,4 +240,7 @@ if __name__ == "__main__":
 
             print("recording the paper run (about a minute) ...")
             source = run_scenario(load_scenario(PAPER), Path(tmp) / "paper", figures=False).log_path
-        main(source, Path(tmp), options.repeats)
+        if options.reads:
+            reads_main(source, Path(tmp), options.repeats, options.against)
+        else:
+            main(source, Path(tmp), options.repeats)
