@@ -78,6 +78,10 @@ _EMPTY_MEMBER: Final = "structure_needs_at_least_one_member"
 #: the type (a foreign log whose every message has its own layout) and uses the type store's.
 _PLANS_KEPT: Final = 8
 _COMPILES_MAX: Final = 64
+#: Values (lengths, strings, scalars) a plan may unpack: a message with more (a sequence of
+#: thousands of strings or messages) is left to the type store rather than compiled into one
+#: huge function.
+_VALUES_MAX: Final = 4096
 
 #: A plan: the message object, or None if the bytes have another layout than the plan's.
 Plan = Callable[[bytes | memoryview], Any]
@@ -111,6 +115,8 @@ class _Compiler:
         """Unpack ``code`` (``size`` bytes) at the current position; the expression of its value."""
         if self._pos + size > self._size:
             raise _Unfit("the message ends early")
+        if self._values >= _VALUES_MAX:
+            raise _Unfit("too many values for a plan")
         if self._pos > self._covered:
             self._format.append(f"{self._pos - self._covered}x")
         self._format.append(code)

@@ -252,3 +252,11 @@ def test_every_tick_topic_of_the_paper_layout_is_one_plan_per_log(logs) -> None:
                 decoder(message.data, TOPICS[channel.topic])
     assert decoder.fallbacks == 0
     assert sum(len(plans) for plans in decoder._plans.values()) == 3
+
+
+def test_a_message_with_more_values_than_a_plan_holds_is_decoded_by_the_type_store() -> None:
+    names = tuple(f"joint{i}" for i in range(unwire._VALUES_MAX))
+    data = wire.joint_state(wire.CDR, wire.time_bytes(3, 4), names, np.zeros(len(names)), [])
+    decoder = cdr_decoder()
+    assert_same(decoder(data, JOINT_STATE_TYPE), typestore().deserialize_cdr(data, JOINT_STATE_TYPE))
+    assert decoder.fallbacks == 1
