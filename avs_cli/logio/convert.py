@@ -52,7 +52,7 @@ from rosbags.typesys.store import Typestore
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError
 from avs_cli.geometry import quaternion_from_rotation
-from avs_cli.logio import msgs, wire
+from avs_cli.logio import msgs, unwire, wire
 from avs_cli.logio.records import CameraModel, FrameTransform, JointState, Scene, Tick, TruthStep
 
 if TYPE_CHECKING:  # the type stores' message objects (generated dataclasses)
@@ -738,6 +738,14 @@ def _transform(
             rotation=types[msgs.QUATERNION_TYPE](x=float(x), y=float(y), z=float(z), w=float(w)),
         ),
     )
+
+
+@cache
+def cdr_decoder() -> unwire.MessageDecoder:
+    """The process's direct decoder of CDR messages of :func:`typestore`'s types (see
+    :mod:`.unwire`), falling back to :func:`deserialize`. One serves every log: its plans
+    are kept per layout, and a plan decodes only messages of its own layout."""
+    return unwire.MessageDecoder(typestore(), deserialize)
 
 
 def deserialize(data: bytes | memoryview, msgtype: str) -> Any:

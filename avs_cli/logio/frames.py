@@ -30,11 +30,9 @@ from avs_cli.logio.convert import (
     TICK_TOPICS,
     TOPIC_IMAGE,
     TOPIC_SERVO_STEP,
-    deserialize,
+    cdr_decoder,
     servo_step_from_message,
-    typestore,
 )
-from avs_cli.logio.unwire import MessageDecoder
 
 #: The topics a frame decodes; the other tick topics are only counted.
 FRAME_TOPICS: Final = frozenset({TOPIC_IMAGE, TOPIC_SERVO_STEP})
@@ -50,6 +48,11 @@ class ServoFrame:
     image: np.ndarray
     servo: ServoStep
     controlled_joints: tuple[str, ...]
+
+
+def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
+    """A frame topic's message from its CDR bytes (:func:`~avs_cli.logio.convert.cdr_decoder`)."""
+    return cdr_decoder()(data, msgtype)
 
 
 def _image(message: Any, stamp_ns: int) -> np.ndarray:
@@ -68,7 +71,6 @@ def read_servo_frames(path: str | Path) -> Iterator[ServoFrame]:
         for tick in reader.read_ticks(path):
             yield ServoFrame(tick.stamp_ns, tick.image, tick.servo, tick.controlled_joints)
         return
-    decode = MessageDecoder(typestore(), deserialize)
     with reader._RecordScan(reader._mcap_file(path)) as scan:
         seen: dict[int, set[str]] = {}
         decoded: dict[int, dict[str, Any]] = {}
@@ -86,7 +88,7 @@ def read_servo_frames(path: str | Path) -> Iterator[ServoFrame]:
             topics = seen.setdefault(stamp, set())
             topics.add(topic)
             if topic in FRAME_TOPICS:
-                decoded.setdefault(stamp, {})[topic] = decode(message.data, expected)
+                decoded.setdefault(stamp, {})[topic] = deserialize(message.data, expected)
             if len(topics) == len(REQUIRED_TICK_TOPICS):
                 del seen[stamp]
                 parts = decoded.pop(stamp)

@@ -53,15 +53,14 @@ from avs_cli.logio.convert import (
     TOPIC_SCENARIO,
     TOPICS,
     Serialized,
+    cdr_decoder,
     deserialize,
     servo_step_from_message,
     tick_from_messages,
-    typestore,
 )
 from avs_cli.logio.mcap_sink import METADATA_NAME
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
-from avs_cli.logio.unwire import MessageDecoder
 
 MAGIC: Final = b"\x89MCAP0\r\n"
 #: The first line of every ROS 1 bag (format 2.0).
@@ -555,7 +554,7 @@ def _read_ticks(path: str | Path, complete: bool, keep_messages: bool) -> Iterat
     mcap_path = _mcap_file(path)
     on_damage = _refuse_damage(Path(path)) if complete else None
     lost = _LostTicks(Path(path))
-    decode = MessageDecoder(typestore(), deserialize)
+    decode = cdr_decoder()
     with _RecordScan(mcap_path, on_damage) as scan:
         pending: dict[int, dict[str, Any]] = {}
         raw: dict[int, list[Serialized]] = {}
@@ -603,7 +602,7 @@ def read_steps(path: str | Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
     if _is_bag(path):
         yield from bag_reader.read_bag_steps(Path(path), topic)
         return
-    decode = MessageDecoder(typestore(), deserialize)
+    decode = cdr_decoder()
     with _RecordScan(_mcap_file(path)) as scan:
         for channel, schema_name, message in scan.messages():
             if channel.topic != topic:

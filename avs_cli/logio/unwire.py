@@ -74,10 +74,14 @@ _COUNT: Final = struct.Struct("<I")
 #: The placeholder field rosbags gives a message without fields (ROS 1 writes nothing for it).
 _EMPTY_MEMBER: Final = "structure_needs_at_least_one_member"
 #: Plans kept per message type (one per layout in use: a topic has one to a few, e.g. a
-#: ServoStep per skip reason), and layouts compiled per type before the decoder gives up on
-#: the type (a foreign log whose every message has its own layout) and uses the type store's.
+#: ServoStep per skip reason; a few logs read in turn by one process, a few more).
 _PLANS_KEPT: Final = 8
-_COMPILES_MAX: Final = 64
+#: Layouts a decoder compiles freely; beyond them it compiles a new one only while its plans
+#: have decoded at least _HITS_PER_COMPILE messages per layout compiled (a compile costs about
+#: what a plan saves over ten messages), so a source whose every message has its own layout (a
+#: foreign log) ends up with the type store's deserialiser instead of compiling for each.
+_COMPILES_FREE: Final = 64
+_HITS_PER_COMPILE: Final = 16
 #: Values (lengths, strings, scalars) a plan may unpack: a message with more (a sequence of
 #: thousands of strings or messages) is left to the type store rather than compiled into one
 #: huge function.
@@ -281,7 +285,8 @@ class MessageDecoder:
         self._fallback = fallback
         self._ros1 = ros1
         self._plans: dict[str, list[Plan]] = {}
-        self._compiled: dict[str, int] = {}
+        self._compiles = 0
+        self._hits = 0
         #: messages the fallback decoded (for the tests and the benchmark)
         self.fallbacks = 0
 
@@ -291,16 +296,16 @@ class MessageDecoder:
             for index, plan in enumerate(plans):
                 message = plan(data)
                 if message is not None:
+                    self._hits += 1
                     if index:  # the layout in use first next time
                         plans.insert(0, plans.pop(index))
                     return message
         return self._new_layout(data, typename)
 
     def _new_layout(self, data: bytes | memoryview, typename: str) -> Any:
-        compiled = self._compiled.get(typename, 0)
         plan = None
-        if compiled < _COMPILES_MAX:
-            self._compiled[typename] = compiled + 1
+        if self._compiles < _COMPILES_FREE or self._hits >= _HITS_PER_COMPILE * self._compiles:
+            self._compiles += 1
             plan = compile_plan(self._store, data, typename, ros1=self._ros1)
         message = None
         if plan is not None:

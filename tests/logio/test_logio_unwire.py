@@ -28,6 +28,7 @@ from avs_cli.logio.convert import (
     serialize_tick,
     typestore,
 )
+from avs_cli.logio.convert import cdr_decoder as cdr_decoder_of_the_process
 from avs_cli.logio.frames import read_servo_frames
 from avs_cli.logio.msgs import JOINT_STATE_TYPE, SERVO_STEP_TYPE, TF_MESSAGE_TYPE
 from avs_cli.logio.records import FaultState, Tick
@@ -122,8 +123,11 @@ def read_everything(path: Path) -> tuple[list[Tick], list[reader.RecordedTick], 
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_the_readers_give_the_records_the_type_store_path_gives(logs, variant, monkeypatch) -> None:
+    fallbacks = cdr_decoder_of_the_process().fallbacks
     fast = read_everything(logs[variant])
-    monkeypatch.setattr(unwire, "compile_plan", lambda *args, **kwargs: None)  # every message to rosbags
+    assert cdr_decoder_of_the_process().fallbacks == fallbacks
+    # every message to the type store, whatever plans the decoders hold
+    monkeypatch.setattr(MessageDecoder, "__call__", lambda self, data, typename: self._fallback(data, typename))
     slow = read_everything(logs[variant])
     assert len(fast[0]) == len(fast[1]) == len(ticks_with_everything())
     assert [recorded.tick.stamp_ns for recorded in fast[1]] == [tick.stamp_ns for tick in fast[0]]
@@ -237,11 +241,21 @@ def test_a_type_with_fields_the_compiler_leaves_alone_is_decoded_by_the_type_sto
 
 def test_a_topic_whose_every_message_has_its_own_layout_ends_up_with_the_type_store() -> None:
     decoder = ros1_decoder()
-    count = unwire._COMPILES_MAX + 5
+    count = unwire._COMPILES_FREE + 5
     for i in range(count):
         data = wire.joint_state(wire.ROS1, wire.header_bytes(wire.ROS1, i, wire.time_bytes(0, i)), (f"j{i}",), [i], [])
         assert decoder(data, JOINT_STATE_TYPE).name == [f"j{i}"]
-    assert decoder.fallbacks == count - unwire._COMPILES_MAX
+    assert decoder.fallbacks == count - unwire._COMPILES_FREE
+
+
+def test_a_decoder_whose_plans_pay_off_keeps_compiling_new_layouts() -> None:
+    decoder = ros1_decoder()
+    for i in range(2 * unwire._COMPILES_FREE):  # a new layout, then enough messages of it
+        header = wire.header_bytes(wire.ROS1, i, wire.time_bytes(0, i))
+        data = wire.joint_state(wire.ROS1, header, (f"j{i}",), [i], [])
+        for _ in range(unwire._HITS_PER_COMPILE + 1):
+            assert decoder(data, JOINT_STATE_TYPE).position.tolist() == [i]
+    assert decoder.fallbacks == 0
 
 
 def test_every_tick_topic_of_the_paper_layout_is_one_plan_per_log(logs) -> None:
