@@ -141,9 +141,12 @@ def replay(
             if server is not None:
                 typer.echo(f"serving: open {server.viewer_url} (Ctrl-C to stop)")
             count = replay_rerun(log, rrd, selection, spawn=spawn, server=server)
-            typer.echo(f"logged {count} ticks to rerun" + (f": {rrd}" if rrd is not None else ""))
-            if server is not None:
-                try:
+            logged = f"logged {count} ticks to rerun" + (f": {rrd}" if rrd is not None else "")
+            if server is None:
+                typer.echo(logged)
+            else:
+                try:  # entered before the line that says the recording is whole: a Ctrl-C right after it is a stop
+                    typer.echo(logged)
                     while True:
                         time.sleep(1.0)
                 except KeyboardInterrupt:
