@@ -3,7 +3,8 @@
 AnyReader builds its types from the definitions each bag embeds (ROS 1: the Noetic ones, with
 ``Header.seq``), checks their hashes, and deserialises CDR or ROS 1 as the bag needs. Field
 names are the same in both, so :func:`~avs_cli.logio.convert.tick_from_messages` rebuilds a
-Tick from either.
+Tick from either. The tick messages are decoded by :mod:`.unwire` (one decoder per topic,
+built on the bag's own type store), the bag's deserialiser taking what no plan fits.
 """
 
 from __future__ import annotations

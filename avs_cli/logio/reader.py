@@ -3,7 +3,8 @@
 :func:`log_format` tells the kind of a path; bags are read by :mod:`.bag_reader` (rosbags'
 AnyReader), plain MCAP files here, and every function returns the same records for all three.
 A ROS 2 bag directory without ``metadata.yaml`` (a killed run) is read through its MCAP
-storage file, as a truncated log.
+storage file, as a truncated log. Messages are decoded by :mod:`.unwire`'s compiled plans
+(the type store's deserialiser for any message they don't fit): the same objects, faster.
 
 MCAP:
 Every reader walks the file's records front to back and parses a record only once all of its
