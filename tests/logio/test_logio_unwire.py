@@ -274,3 +274,31 @@ def test_a_message_with_more_values_than_a_plan_holds_is_decoded_by_the_type_sto
     decoder = cdr_decoder()
     assert_same(decoder(data, JOINT_STATE_TYPE), typestore().deserialize_cdr(data, JOINT_STATE_TYPE))
     assert decoder.fallbacks == 1
+
+
+def older_servo_step_store() -> Typestore:
+    """A type store whose ServoStep is an older avs's: without shear, aspect and null_share."""
+    from avs_cli.logio import msgs
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    text = msgs.SERVO_STEP_MSG.split("float64 shear")[0]
+    store.register(get_types_from_msg(text, SERVO_STEP_TYPE))
+    return store
+
+
+def test_a_message_of_an_older_definition_decodes_by_its_own_definition_and_is_refused_by_ours() -> None:
+    older = older_servo_step_store()
+    current = deserialize(tick_message("/avs/step"), SERVO_STEP_TYPE)
+    fields = {name: getattr(current, name) for name, _ in older.fielddefs[SERVO_STEP_TYPE][1]}
+    data = bytes(older.serialize_cdr(older.types[SERVO_STEP_TYPE](**fields), SERVO_STEP_TYPE))
+    decoder = MessageDecoder(older, older.deserialize_cdr)
+    message = decoder(data, SERVO_STEP_TYPE)
+    assert decoder.fallbacks == 0 and not hasattr(message, "shear")
+    assert_same(message, older.deserialize_cdr(data, SERVO_STEP_TYPE))
+    ours = MessageDecoder(typestore(), deserialize)
+    ours(tick_message("/avs/step"), SERVO_STEP_TYPE)  # a plan for the current layout
+    with pytest.raises(LogError) as got:
+        ours(data, SERVO_STEP_TYPE)
+    with pytest.raises(LogError) as want:
+        deserialize(data, SERVO_STEP_TYPE)
+    assert str(got.value) == str(want.value) and ours.fallbacks == 1
