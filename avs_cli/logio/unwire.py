@@ -212,6 +212,8 @@ class _Compiler:
             return self._array(subdesc[1][0], count)
         if subdesc[0] not in (Nodetype.BASE, Nodetype.NAME):
             raise _Unfit("nested arrays")
+        if count > _VALUES_MAX:  # (a message of no bytes would not stop the loop below early)
+            raise _Unfit("too many items for a plan")
         items = [self._field(subdesc) for _ in range(count)]
         return f"[{', '.join(items)}]"
 
