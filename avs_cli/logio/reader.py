@@ -264,7 +264,7 @@ class _RecordScan:
         # comes by (one may redefine what an id means)
         known: dict[int, tuple[Channel, str]] = {}
         for record in self.records():
-            if type(record) is not Message and not isinstance(record, Message):
+            if not isinstance(record, Message):
                 if isinstance(record, Schema | Channel):
                     known.clear()
                 continue
