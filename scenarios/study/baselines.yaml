@@ -9,13 +9,19 @@ base: ../hosoda1998.yaml
 set: {controller.J_a0: from_J_x0, expect: []}   # no paper checks of hosoda1998.yaml: not this study's
 
 variants:
-  - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03}}
-  - {label: eq14 paper gains, set: {controller.law: eq14}}
+  - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03,
+                                 expect: ["all.peak_point_error_px < 11"]}}
+  - {label: eq14 paper gains, set: {controller.law: eq14, expect: ["all.peak_point_error_px > 7"]}}
   - {label: oracle K_x=0.1 (ground truth), set: {controller.law: oracle_ibvs, controller.K_x: 0.1,
-                                                 expect: ["study.gain_eig_min > 0.99"]}}
+                                                 expect: ["study.gain_eig_min > 0.99",
+                                                          "all.peak_point_error_px > 40"]}}
 zip:
   controller.rate_limit: [0.25, 0.0]
   controller.null_damping: [5.0, 0.0]
 seeds: 10
+# Found in the full run (results/study/README.md; identical seeds: no camera noise): from one
+# initial guess and with the same guards, eq. (14) peaks at 7.7 px and eq. (5) at 10.5 px; with
+# no guards for anyone eq. (5) is unchanged (its rate limit bound 4 ticks), eq. (14) breaks
+# (82 px) and the calibrated oracle fails on this path either way (50 px, 45 px: the move away).
 expect:
   - outcome in [completed, diverged]

@@ -5,13 +5,15 @@ sweep: study-nullspace
 description: mu from 0 to 100 for eq14, and eq13, on the paper path.
 base: ../hosoda1998.yaml
 set: {expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
-# Findings below are from the reduced run (avs study --reduced, see results/study/README.md);
-# the full run must confirm them (the nightly experiments workflow repeats it).
-# The point term's share of u falls from ~90 % (μ = 0) to nothing (μ ≥ 20), where eq. (14)
-# is eq. (13): the paper's μ = 5 leaves it ~10 %.
+# Found in the full run (results/study/README.md; identical seeds: no camera noise): the point
+# term's share of u falls from 96 % (μ = 0) to nothing (μ ≥ 20), where eq. (14) is eq. (13);
+# the paper's μ = 5 leaves it 12 %. The less the point term acts, the smaller the peak point
+# error on this path: 26.2 px at μ = 0, 9.3 at μ = 5, 8.4 px for eq. (13) and μ = 100.
 variants:
-  - {label: eq13, set: {controller.law: eq13, expect: ["study.null_share_median < 0.000001"]}}
-  - {label: eq14 mu=0, set: {controller.null_damping: 0.0, expect: ["study.null_share_median > 0.5"]}}
+  - {label: eq13, set: {controller.law: eq13, expect: ["study.null_share_median < 0.000001",
+                                                        "all.peak_point_error_px < 9"]}}
+  - {label: eq14 mu=0, set: {controller.null_damping: 0.0, expect: ["study.null_share_median > 0.5",
+                                                                     "all.peak_point_error_px > 20"]}}
   - {label: eq14 mu=0.5, set: {controller.null_damping: 0.5}}
   - {label: eq14 mu=2, set: {controller.null_damping: 2.0}}
   - {label: eq14 mu=5, set: {controller.null_damping: 5.0, expect: ["study.null_share_median < 0.3",
