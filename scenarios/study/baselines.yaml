@@ -22,6 +22,6 @@ seeds: 10
 # Found in the full run (results/study/README.md; identical seeds: no camera noise): from one
 # initial guess and with the same guards, eq. (14) peaks at 7.7 px and eq. (5) at 10.5 px; with
 # no guards for anyone eq. (5) is unchanged (its rate limit bound 4 ticks), eq. (14) breaks
-# (82 px) and the calibrated oracle fails on this path either way (50 px, 45 px: the move away).
+# (82 px) and the calibrated oracle does worse than both either way (50 px, 45 px, in the move up).
 expect:
   - outcome in [completed, diverged]
