@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import datetime as dt
-import shutil
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from avs_cli.cli import app
-from avs_cli.cli.common import ExecutorOption, JobsOption, SchedulerOption, expected_errors, out
+from avs_cli.cli.common import ExecutorOption, JobsOption, SchedulerOption, check_page, expected_errors, out
 
 COMMAND = "avs claims"
 
@@ -39,7 +38,6 @@ def claims_command(
     inputs that made it. Run it from the repository root."""
     from avs_cli.experiment.claims import make_claims_page  # lazy (see avs_cli.cli)
     from avs_cli.experiment.executor import make_executor
-    from avs_cli.experiment.page_check import page_differences
 
     def finished(row: dict, counts: object) -> None:
         if not quiet:
@@ -59,15 +57,4 @@ def claims_command(
     out.print(f"the paper's claim: {verdict}")
     out.print(f"page: {page}")
     if check:
-        committed = (out_dir / "README.md").read_text() if (out_dir / "README.md").is_file() else ""
-        fresh = page.read_text()
-        differences = page_differences(committed, fresh)
-        if differences:
-            for line in differences[:40]:
-                out.print(line)
-            out.print(f"{out_dir / 'README.md'} differs from what today's code makes: regenerate it with "
-                      f"`{COMMAND}` and commit it with its figures (fresh copy: {page.parent})")
-            raise typer.Exit(1)
-        out.print(f"{out_dir / 'README.md'} is what today's code makes"
-                  + ("" if committed == fresh else " (to the last printed digit of every number)"))
-        shutil.rmtree(target / "runs", ignore_errors=True)
+        check_page(out_dir / "README.md", page, COMMAND, target)

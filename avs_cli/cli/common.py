@@ -11,6 +11,7 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
@@ -185,3 +186,26 @@ ExecutorOption = Annotated[str, typer.Option("--executor", "-e", metavar="local|
                                              help="Where the runs go (as for avs batch).")]
 SchedulerOption = Annotated[str | None, typer.Option(
     "--scheduler", metavar="ADDRESS", help="An existing Dask cluster (implies --executor dask).")]
+
+
+def check_page(committed: Path, fresh: Path, command: str, scratch: Path) -> None:
+    """``--check`` of ``avs claims`` and ``avs study``: exit 1, printing where, if the freshly
+    made page ``fresh`` says anything else than the committed ``committed`` (other text, or a
+    number off by more than one unit of its last printed digit); else say so and remove the
+    scratch folder's runs."""
+    import shutil
+
+    from avs_cli.experiment.page_check import page_differences
+
+    old = committed.read_text() if committed.is_file() else ""
+    new = fresh.read_text()
+    differences = page_differences(old, new)
+    if differences:
+        for line in differences[:40]:
+            out.print(line)
+        out.print(f"{committed} differs from what today's code makes: regenerate it with "
+                  f"`{command}` and commit it with its figures (fresh copy: {fresh.parent})")
+        raise typer.Exit(1)
+    out.print(f"{committed} is what today's code makes"
+              + ("" if old == new else " (to the last printed digit of every number)"))
+    shutil.rmtree(scratch / "runs", ignore_errors=True)

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import datetime as dt
-import shutil
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from avs_cli.cli import app
-from avs_cli.cli.common import ExecutorOption, JobsOption, SchedulerOption, expected_errors, out
+from avs_cli.cli.common import ExecutorOption, JobsOption, SchedulerOption, check_page, expected_errors, out
 
 COMMAND = "avs study"
 
@@ -42,7 +41,6 @@ def study_command(
     with tables (mean ± std, worst seed), figures and the fingerprint. Run it from the
     repository root."""
     from avs_cli.experiment.executor import make_executor  # lazy (see avs_cli.cli)
-    from avs_cli.experiment.page_check import page_differences
     from avs_cli.experiment.study import SECTIONS, make_study_page
 
     known = [s for s, _, _ in SECTIONS]
@@ -72,12 +70,4 @@ def study_command(
                                    on_finish=finished)
     out.print(f"page: {page}")
     if check:
-        differences = page_differences((out_dir / "README.md").read_text(), page.read_text())
-        if differences:
-            for line in differences[:40]:
-                out.print(line)
-            out.print(f"{out_dir / 'README.md'} differs from what today's code makes: regenerate it with "
-                      f"`{COMMAND}` and commit it with its figures (fresh copy: {page.parent})")
-            raise typer.Exit(1)
-        out.print(f"{out_dir / 'README.md'} is what today's code makes")
-        shutil.rmtree(target / "runs", ignore_errors=True)
+        check_page(out_dir / "README.md", page, COMMAND, target)

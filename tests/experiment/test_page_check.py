@@ -45,3 +45,23 @@ def test_numbers_agree_exactly_when_within_one_unit_of_the_last_digit(units, dec
 
     a, b = f"peak {show(units)} px", f"peak {show(units + step)} px"
     assert (page_differences(a, b) == []) == (abs(step) <= 1)
+
+
+def test_check_page_exits_1_on_a_difference_and_cleans_the_scratch_runs_when_equal(tmp_path, capsys):
+    import click
+    import pytest
+
+    from avs_cli.cli.common import check_page
+
+    committed, fresh, scratch = tmp_path / "README.md", tmp_path / "fresh" / "README.md", tmp_path / "fresh"
+    (scratch / "runs").mkdir(parents=True)
+    committed.write_text(PAGE)
+    fresh.write_text(PAGE.replace("1.03", "1.04"))
+    check_page(committed, fresh, "avs claims", scratch)
+    assert "to the last printed digit" in capsys.readouterr().out and not (scratch / "runs").exists()
+    (scratch / "runs").mkdir()
+    fresh.write_text(PAGE.replace("tracked", "sluggish"))
+    with pytest.raises(click.exceptions.Exit) as exit_:
+        check_page(committed, fresh, "avs claims", scratch)
+    assert exit_.value.exit_code == 1 and (scratch / "runs").is_dir()  # the fresh copy is kept to look at
+    assert "regenerate it with `avs claims`" in capsys.readouterr().out
