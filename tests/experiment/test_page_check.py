@@ -48,8 +48,8 @@ def test_numbers_agree_exactly_when_within_one_unit_of_the_last_digit(units, dec
 
 
 def test_check_page_exits_1_on_a_difference_and_cleans_the_scratch_runs_when_equal(tmp_path, capsys):
-    import click
     import pytest
+    import typer
 
     from avs_cli.cli.common import check_page
 
@@ -61,7 +61,7 @@ def test_check_page_exits_1_on_a_difference_and_cleans_the_scratch_runs_when_equ
     assert "to the last printed digit" in capsys.readouterr().out and not (scratch / "runs").exists()
     (scratch / "runs").mkdir()
     fresh.write_text(PAGE.replace("tracked", "sluggish"))
-    with pytest.raises(click.exceptions.Exit) as exit_:
+    with pytest.raises(typer.Exit) as exit_:
         check_page(committed, fresh, "avs claims", scratch)
     assert exit_.value.exit_code == 1 and (scratch / "runs").is_dir()  # the fresh copy is kept to look at
     assert "regenerate it with `avs claims`" in capsys.readouterr().out
