@@ -55,13 +55,19 @@ def test_an_unchanged_rerun_reproduces_every_recorded_step_field_bit_for_bit(law
 @pytest.fixture(scope="module")
 def tiny_eq14_in(tiny_logs, tmp_path_factory):
     """format → the tiny eq14 run's log in that format (ticks read back and written again)."""
-    made = {"mcap": tiny_logs("eq14")}
+    return _in_formats(tiny_logs("eq14"), tmp_path_factory, "tiny")
+
+
+def _in_formats(mcap: Path, tmp_path_factory, tag: str, **sink_options):
+    """format → ``mcap``'s ticks written again in that format (made once each), the sink
+    opened with ``sink_options``; "mcap" is ``mcap`` itself."""
+    made = {"mcap": mcap}
 
     def make(fmt: str) -> Path:
         if fmt not in made:
-            path = tmp_path_factory.mktemp(f"tiny-{fmt}") / {"rosbag2": "log_rosbag2", "rosbag1": "log.bag"}[fmt]
-            with open_sink(fmt, path, read_metadata(made["mcap"])) as sink:
-                for tick in read_ticks(made["mcap"]):
+            path = tmp_path_factory.mktemp(f"{tag}-{fmt}") / {"rosbag2": "log_rosbag2", "rosbag1": "log.bag"}[fmt]
+            with open_sink(fmt, path, read_metadata(mcap), **sink_options) as sink:
+                for tick in read_ticks(mcap):
                     sink.write(tick)
             made[fmt] = path
         return made[fmt]
@@ -211,22 +217,11 @@ def scene_bytes(path):
 @pytest.fixture(scope="module")
 def tiny_eq14_with_scene_in(tiny_logs, tmp_path_factory):
     """format → the tiny eq14 run's log in that format with a scene (the live MCAP log as it is)."""
-    made = {"mcap": tiny_logs("eq14")}
     scene = Scene(
         static_transforms=(FrameTransform("world", "base_link", np.diag([1.0, -1.0, -1.0, 1.0])),),
         robot_description='<robot name="pa10"><link name="base_link"/></robot>',
     )
-
-    def make(fmt: str) -> Path:
-        if fmt not in made:
-            path = tmp_path_factory.mktemp(f"tiny-scene-{fmt}") / {"rosbag2": "log_rosbag2", "rosbag1": "log.bag"}[fmt]
-            with open_sink(fmt, path, read_metadata(made["mcap"]), scene=scene) as sink:
-                for tick in read_ticks(made["mcap"]):
-                    sink.write(tick)
-            made[fmt] = path
-        return made[fmt]
-
-    return make
+    return _in_formats(tiny_logs("eq14"), tmp_path_factory, "tiny-scene", scene=scene)
 
 
 @pytest.mark.parametrize("fmt", ["mcap", "rosbag2", "rosbag1"])
