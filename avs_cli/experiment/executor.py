@@ -103,7 +103,7 @@ class RunSpec:
     scenario: dict  # the raw scenario mapping, overrides already applied (plain YAML data, validated by the client)
     source: str  # where it came from, for messages, e.g. "scenarios/x.yaml [K_a[0]=0.1 seed=3]"
     figures: bool = True  # write affine.png / points.png
-    keep_log: bool = True  # False: delete the run's log after the summary is made (big sweeps)
+    keep_log: bool = True  # False: write no log (big sweeps; the summary is made from the run's trace)
     timeout_s: float | None = None  # this run's own limit, instead of map()'s timeout_s
 
 
@@ -137,13 +137,6 @@ def _one_line(error: BaseException) -> str:
     return lines[0] if lines else error.__class__.__name__
 
 
-def _remove_log(log_path: Path) -> None:
-    if log_path.is_dir():
-        shutil.rmtree(log_path)
-    elif log_path.exists():
-        log_path.unlink()
-
-
 def execute(spec: RunSpec, run_dir: Path) -> RunOutcome:
     """The worker body: validate ``spec.scenario`` (``scenario_from_mapping``), ``run_scenario``
     into ``run_dir``, judge the run; never raises (an error is the outcome ``failed``)."""
@@ -155,11 +148,9 @@ def execute(spec: RunSpec, run_dir: Path) -> RunOutcome:
     start = time.perf_counter()
     try:
         scenario = scenario_from_mapping(spec.scenario, spec.source)
-        result = run_scenario(scenario, run_dir, figures=spec.figures)
+        result = run_scenario(scenario, run_dir, figures=spec.figures, log=spec.keep_log)
         judged = verdict(result.summary, result.trace, scenario, None)
         reversals = oscillation(result.trace, scenario) if len(result.trace.t_s) else None
-        if not spec.keep_log:
-            _remove_log(result.log_path)
     except Exception as error:  # noqa: BLE001 - a run that raises is a result, not a crash of the batch
         return RunOutcome(spec.run_id, "failed", None, FAILED_VERDICT, _one_line(error),
                           time.perf_counter() - start, run_dir)

@@ -9,6 +9,7 @@ record says ``no_frame``) and logs the last delivered image, the one the servo s
 
 from __future__ import annotations
 
+import math
 import signal
 import threading
 import time
@@ -34,9 +35,9 @@ from avs_cli.experiment.truth import truth_step
 from avs_cli.experiment.verdicts import judged
 from avs_cli.logio.records import FaultState, JointState, Tick
 from avs_cli.logio.safe_io import atomic_path, create_run_folder, write_atomic
+from avs_cli.logio.sinks import DiscardSink, open_sink
 from avs_cli.logio.sinks import log_path as format_log_path
-from avs_cli.logio.sinks import open_sink
-from avs_cli.sim.faults import FaultInjector, Injected
+from avs_cli.sim.faults import NOISE_BANK_FRAMES, FaultInjector, Injected, Noise, NoiseBank, Window
 from avs_cli.sim.world import World
 
 #: a command this large (in joint units per tick) means the loop has diverged
@@ -107,21 +108,37 @@ def _stop_on_signals(enabled: bool) -> Iterator[_StopRequest]:
             signal.signal(signum, handler)
 
 
-def _observe(world: World, rng: np.random.Generator, noise_std: float) -> np.ndarray:
+class CameraNoise:
+    """``camera.noise_std``: the camera's own grey-level noise on every image, round(σ·z) with
+    z ~ N(0, 1), saturated to [0, 255]. Drawn from a :class:`~avs_cli.sim.faults.NoiseBank`
+    (made at the first image, from the scenario's seed), as a gaussian ``noise`` fault over the
+    whole run is: each pixel's marginal is exact and pixels are independent within a frame (the
+    bank's docstring says what is and is not preserved between frames). A fresh
+    float64 normal per pixel cost 4-8x the run's time at 512 x 512; a bank view costs ~0.2 ms."""
+
+    def __init__(self, std: float, seed: int) -> None:
+        self._fault = Noise(Window(0.0, math.inf), std=std)
+        self._rng = np.random.default_rng(seed)
+        self._bank: NoiseBank | None = None
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        if self._bank is None or self._bank.shape != image.shape:
+            self._bank = NoiseBank(self._fault, self._rng, image.shape, NOISE_BANK_FRAMES)
+        return self._bank.apply(image)
+
+
+def _observe(world: World, noise: CameraNoise | None) -> np.ndarray:
     image = world.render()
-    if noise_std > 0.0:
-        noisy = image.astype(np.float64) + rng.normal(0.0, noise_std, image.shape)
-        image = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
-    return image
+    return image if noise is None else noise.apply(image)
 
 
 def _observe_faulted(
-    world: World, rng: np.random.Generator, noise_std: float, injector: FaultInjector | None, k: int
+    world: World, noise: CameraNoise | None, injector: FaultInjector | None, k: int
 ) -> tuple[np.ndarray, Injected | None]:
     """The image of tick k through the fault layer (none: the plain camera, nothing else drawn)."""
     if injector is None:
-        return _observe(world, rng, noise_std), None
-    return injector.observe(k, world, lambda: _observe(world, rng, noise_std))
+        return _observe(world, noise), None
+    return injector.observe(k, world, lambda: _observe(world, noise))
 
 
 def _fault_state(injector: FaultInjector | None, injected: Injected | None, t_s: float) -> FaultState | None:
@@ -148,6 +165,7 @@ def run_scenario(
     figures: bool = True,
     force: bool = False,
     stop_on_signals: bool = True,
+    log: bool = True,
 ) -> RunResult:
     """Run the scenario closed loop; write the log (log.mcap, log_rosbag2/ or log.bag, as
     ``log.format`` says), scenario.yaml, summary.json, figures.
@@ -156,10 +174,11 @@ def run_scenario(
     ends); it is locked while the run writes (:func:`~avs_cli.logio.safe_io.create_run_folder`).
     With ``stop_on_signals`` (in the main thread), SIGINT/SIGTERM end the run after the current
     tick: the log is finished, summary.json says "interrupted at t = ... s", and
-    ``RunResult.stopped_by`` names the signal.
+    ``RunResult.stopped_by`` names the signal. ``log=False``: no log is written (the summary,
+    made from the run's trace, is the same; ``RunResult.log_path`` names where it would be).
     """
     with create_run_folder(out_dir, force) as folder, _stop_on_signals(stop_on_signals) as stop:
-        result = _run_in(scenario, folder.work, progress, timer, figures, stop)
+        result = _run_in(scenario, folder.work, progress, timer, figures, stop, log)
     return RunResult(
         out_dir=folder.path,
         log_path=folder.path / result.log_path.name,
@@ -176,13 +195,14 @@ def _run_in(
     timer: StageTimer | None,
     figures: bool,
     stop: _StopRequest,
+    log: bool = True,
 ) -> RunResult:
     yaml_text = resolved_yaml(scenario)
     write_atomic(out_dir / "scenario.yaml", yaml_text)
     log_path = format_log_path(scenario.log.format, out_dir)
     params = build.servo_params(scenario)
     rad_per_unit = build.joint_unit_in_rad(scenario.units.joint)
-    rng = np.random.default_rng(scenario.seed)
+    noise = CameraNoise(scenario.camera.noise_std, scenario.seed) if scenario.camera.noise_std > 0 else None
     period_ns = int(round(scenario.period_s * 1e9))
     n_ticks = scenario.n_ticks
     trace = TraceBuilder()
@@ -190,12 +210,13 @@ def _run_in(
     clock = time.perf_counter
     metadata = {"scenario_yaml": yaml_text, "avs_version": __version__, "scenario_name": scenario.name}
 
-    with World(build.sim_config(scenario)) as world, open_sink(
-        scenario.log.format, log_path, metadata, scenario.log.storage, log_scene(world, scenario)
+    with World(build.sim_config(scenario)) as world, (
+        open_sink(scenario.log.format, log_path, metadata, scenario.log.storage, log_scene(world, scenario))
+        if log else DiscardSink()
     ) as sink:
         controlled = world.controlled_joints
         injector = build.fault_injector(scenario)
-        image, injected = _observe_faulted(world, rng, scenario.camera.noise_std, injector, 0)
+        image, injected = _observe_faulted(world, noise, injector, 0)
         state = initial_state(image, params)
         study = StudyRecorder(world, scenario, state.affine, params.features)
         try:
@@ -252,7 +273,7 @@ def _run_in(
                 trace.add(tick, clipped_by_sim=sim_clipped)
                 world.advance()
                 t4 = clock()
-                image, injected = _observe_faulted(world, rng, scenario.camera.noise_std, injector, k + 1)
+                image, injected = _observe_faulted(world, noise, injector, k + 1)
                 t5 = clock()
                 if timer is not None:
                     timer.add("servo", t1 - t0)

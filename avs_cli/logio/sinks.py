@@ -6,14 +6,14 @@ every sink takes the same Ticks and writes the same topics, stamps and messages.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Final, Literal
 
 from avs_cli.errors import LogError
 from avs_cli.logio.convert import Serialized
 from avs_cli.logio.mcap_sink import McapSink
-from avs_cli.logio.records import Scene
+from avs_cli.logio.records import FrameTransform, Scene, ServoStep, Tick
 from avs_cli.logio.rosbag1_sink import Rosbag1Sink
 from avs_cli.logio.rosbag2_sink import Rosbag2Sink, Storage
 from avs_cli.logio.sink import LogSink
@@ -63,3 +63,28 @@ def open_sink(
     if fmt not in SINKS:
         raise LogError(f"unknown log format {fmt!r}; expected one of {', '.join(SINKS)}")
     return SINKS[fmt](Path(path), metadata, storage, scene, latched)
+
+
+class DiscardSink:
+    """A :class:`~avs_cli.logio.sink.LogSink` that writes nothing: the sink of a run whose log
+    nobody keeps (``avs batch --no-logs``, ``avs study``), which then skips serializing and
+    compressing every tick. At 512 x 512 that is 0.5 ms of a 3.8 ms tick, and 3 ms with camera
+    noise (noisy images hardly compress: 89 KiB per tick against 2.4 KiB)."""
+
+    def __enter__(self) -> DiscardSink:
+        return self
+
+    def write(self, tick: Tick) -> None:
+        pass
+
+    def write_step(self, topic: str, tick: Tick, step: ServoStep) -> None:
+        pass
+
+    def write_recorded(self, messages: Iterable[Serialized]) -> None:
+        pass
+
+    def write_static_transforms(self, transforms: Sequence[FrameTransform], stamp_ns: int) -> None:
+        pass
+
+    def __exit__(self, *exc_info: object) -> None:
+        return None

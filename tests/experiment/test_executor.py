@@ -79,6 +79,17 @@ def test_without_figures_and_log_only_the_summary_and_scenario_stay(tmp_path):
     assert {p.name for p in (tmp_path / "lean").iterdir()} == {"summary.json", "scenario.yaml"}
 
 
+def test_a_run_without_its_log_has_the_same_summary(tmp_path):
+    """keep_log=False writes no log at all (a discarding sink); the summary comes from the
+    run's trace either way, so it is the same, to the byte."""
+    noisy = "camera.noise_std=2.0"  # with noise, the case where skipping the log saves most
+    with_log = execute(small_spec("with", 1.0, noisy, figures=False), tmp_path / "with")
+    without = execute(small_spec("without", 1.0, noisy, figures=False, keep_log=False), tmp_path / "without")
+    assert (tmp_path / "with" / "log.mcap").is_file()
+    assert (tmp_path / "with" / "summary.json").read_bytes() == (tmp_path / "without" / "summary.json").read_bytes()
+    assert without.summary == with_log.summary
+
+
 def test_run_ids_must_be_unique_folder_names_before_anything_starts(tmp_path):
     with pytest.raises(ExecutorError, match="used twice"):
         check_specs([small_spec("a"), small_spec("a")])
