@@ -488,8 +488,10 @@ class DaskExecutor:
 
             # a run is one long pure-Python task: Dask's statistical profiler (every 10 ms) and
             # its 20 ms event-loop health tick take the GIL from it for nothing we read; the
-            # workers inherit this configuration from their nannies
-            with dask.config.set(LOCAL_CLUSTER_CONFIG):
+            # workers inherit this configuration from their nannies. The nannies start their
+            # workers as local workers start (forkserver where there is one: a fork of a server
+            # that has imported Dask already, instead of a fresh interpreter importing it again)
+            with dask.config.set({**LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-method": start_method()}):
                 self._cluster = distributed.LocalCluster(
                     n_workers=self.n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
                     # loopback only (scheduler, workers, nanny); no dashboard: the scheduler's small
