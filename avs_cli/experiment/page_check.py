@@ -6,8 +6,9 @@ printed digit the other way (another CPU, another BLAS), although nothing the pa
 changed. :func:`page_differences` compares the pages line by line: everything but the numbers
 must be identical (every word, verdict, table cell and hash), and each number must have the
 same digits after the point and differ by at most one unit of its last printed digit (``7.4``
-against ``7.5`` passes, ``7.4`` against ``7.6`` or ``7.40`` does not). Numbers are the tokens
-that stand alone (not inside a word or a hexadecimal hash).
+against ``7.5`` passes, ``7.4`` against ``7.6`` or ``7.40`` does not). A number in e-notation
+(``3.7e-05``) must have the same exponent, and its mantissa obeys the same rule. Numbers are the
+tokens that stand alone (not inside a word or a hexadecimal hash).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import re
 from decimal import Decimal
 
 #: a number standing alone: not part of a word, a hash or a longer number
-NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?![\w.]|\.\d)")
+NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]\d+)?(?![\w.]|\.\d)")
 
 
 def _split(line: str) -> tuple[list[str], list[str]]:
@@ -25,6 +26,9 @@ def _split(line: str) -> tuple[list[str], list[str]]:
 
 
 def _close(a: str, b: str) -> bool:
+    (a, _, exp_a), (b, _, exp_b) = a.partition("e"), b.partition("e")
+    if exp_a != exp_b:
+        return False
     decimals = len(a.partition(".")[2])
     if len(b.partition(".")[2]) != decimals:
         return False

@@ -109,18 +109,30 @@ def _value(summary: dict | None, name: str) -> Any:
     return expect.metric_value(summary, name, expect.PhaseKeys({}))
 
 
+#: below this (relative to the largest value of a cell, or absolutely) a number is round-off
+DUST = 1e-12
+
+
+def _num(value: float, digits: int = 3) -> str:
+    """``value`` to ``digits`` significant digits; round-off (|value| < DUST) as 0."""
+    return f"{0.0 if abs(value) < DUST else value:.{digits}g}"
+
+
 def _cell(values: Sequence[Any], worst: str, digits: int = 3) -> str:
     nums = [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)
             and math.isfinite(float(v))]
     if not nums:
         return "–"
     missing = len(values) - len(nums)
-    fmt = f"{{:.{digits}g}}"
     if len(nums) == 1:
-        text = fmt.format(nums[0])
+        text = _num(nums[0], digits)
     else:
         w = max(nums) if worst == "max" else min(nums)
-        text = f"{fmt.format(np.mean(nums))} ± {fmt.format(np.std(nums))} ({fmt.format(w)})"
+        scale = max(abs(v) for v in nums)
+        spread = float(np.std(nums))
+        # equal values give a std of round-off (8.9e-16 for ten 6.3s): printed as the 0 it is
+        spread = 0.0 if spread <= DUST * scale else spread
+        text = f"{_num(float(np.mean(nums)), digits)} ± {_num(spread, digits)} ({_num(w, digits)})"
     return text + (f" [{missing} none]" if missing else "")
 
 

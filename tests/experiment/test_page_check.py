@@ -65,3 +65,10 @@ def test_check_page_exits_1_on_a_difference_and_cleans_the_scratch_runs_when_equ
         check_page(committed, fresh, "avs claims", scratch)
     assert exit_.value.exit_code == 1 and (scratch / "runs").is_dir()  # the fresh copy is kept to look at
     assert "regenerate it with `avs claims`" in capsys.readouterr().out
+
+
+def test_numbers_in_e_notation_compare_by_mantissa_at_the_same_exponent():
+    assert page_differences("| 3.7e-05 ± 1e-06 |", "| 3.8e-05 ± 2e-06 |") == []
+    assert page_differences("| 3.7e-05 |", "| 3.7e-06 |") == ["line 1: 3.7e-05 -> 3.7e-06"]
+    assert page_differences("| 3.7e-05 |", "| 3.9e-05 |") == ["line 1: 3.7e-05 -> 3.9e-05"]
+    assert page_differences("| 1.09e+03 |", "| 1.1e+03 |") == ["line 1: 1.09e+03 -> 1.1e+03"]

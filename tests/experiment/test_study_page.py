@@ -4,6 +4,7 @@ real two-run batch (local worker processes) with its fingerprint footer."""
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from testkit import PAPER, TINY, one_line_error
 from typer.testing import CliRunner
@@ -23,6 +24,14 @@ def test_cells_are_mean_std_and_the_worst_seed():
     assert _cell([2.5], "max") == "2.5"
     assert _cell([None, None], "max") == "–"
     assert _cell([1.0, None], "max") == "1 [1 none]"
+
+
+def test_round_off_prints_as_the_zero_it_is():
+    tens = [6.3] * 10
+    assert float(np.std(tens)) > 0.0  # the round-off the cell must not print
+    assert _cell(tens, "max") == "6.3 ± 0 (6.3)"
+    assert _cell([1.68e-16, 1.68e-16], "max") == "0 ± 0 (0)"
+    assert _cell([3.2e-5, 3.4e-5], "max") == "3.3e-05 ± 1e-06 (3.4e-05)"  # small, but not round-off
 
 
 def test_the_reduced_plan_keeps_one_seed_at_low_resolution_on_a_faster_path():
