@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -104,18 +105,39 @@ class Blur:
     def apply(self, image: np.ndarray) -> np.ndarray:
         """``image`` filtered with :meth:`kernel` (correlation, borders replicated), uint8.
 
-        Only the kernel's bounding box is filtered with (the same sums: the rest is zero, and
-        a kernel of 11 x 11 or more would switch :func:`cv2.filter2D` to its DFT, ~4 ms at
-        512 x 512). The taps are equal, so when they are one row or one column (angles near
-        0 or 90 deg) the sum is a box filter, whose cost does not grow with the length; it
-        equals filtering with the kernel up to the rounding of a sum that falls on a half
-        (1 grey level at most).
+        The taps are equal, so the filter is a sum of shifted copies of the image divided by
+        their count. When they are one row or one column (angles near 0 or 90 deg) the sum is
+        a box filter, whose cost does not grow with the length. Otherwise the sum is built
+        from a plan made once per length and angle (:func:`_sum_plan`): the taps of a line
+        repeat in a few patterns, so the sum of a part of the line is the sum of two smaller
+        parts, shifted, and a part that occurs twice is summed once. Up to 31 px that is at
+        most 8 additions of whole images (uint16, exact), the last one scaled by 1/taps and
+        rounded to uint8; the image is bordered (replicated) once. Measured at 512 x 512
+        (median, ``benchmarks/blur_speed.py``): 0.1-0.3 ms at every angle and length up to
+        31 px, where :func:`cv2.filter2D` with the kernel takes 0.3-0.5 ms below 11 x 11 and
+        3.6-8 ms above, when it switches to its DFT.
+
+        Both paths equal filtering with the kernel up to the rounding of a sum that falls on
+        a half (1 grey level at most).
         """
         line = _line_filter(self.length_px, self.angle_deg)
         if line.box:
             ksize = (line.taps.shape[1], line.taps.shape[0])
             return cv2.boxFilter(image, -1, ksize, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
-        return cv2.filter2D(image, -1, line.taps, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
+        return _sum_shifted(image, line)
+
+
+class _Add(NamedTuple):
+    """One step of a sum plan: buffer ``out`` gets buffer ``a`` from ``a_at`` (row, col) plus
+    buffer ``b`` from ``b_at``, the sum of taps spanning ``extent`` (rows, cols) beyond its
+    first row and column. Buffer 0 starts with the bordered image."""
+
+    a: int
+    a_at: tuple[int, int]
+    b: int
+    b_at: tuple[int, int]
+    extent: tuple[int, int]
+    out: int
 
 
 class _LineFilter(NamedTuple):
@@ -123,6 +145,7 @@ class _LineFilter(NamedTuple):
     taps: np.ndarray  # its bounding box
     anchor: tuple[int, int]  # (x, y) of the kernel's centre in ``taps``
     box: bool  # one row or one column of taps
+    plan: tuple[_Add, ...]  # the sum of the taps, as additions of shifted nodes
 
 
 @functools.lru_cache(maxsize=64)
@@ -142,7 +165,111 @@ def _line_filter(length_px: int, angle_deg: float) -> _LineFilter:
     taps = k[rows.min():rows.max() + 1, cols.min():cols.max() + 1]
     centre = size // 2
     return _LineFilter(k, taps, (centre - int(cols.min()), centre - int(rows.min())),
-                       min(taps.shape) == 1 and bool(np.all(taps > 0)))
+                       min(taps.shape) == 1 and bool(np.all(taps > 0)), _sum_plan(taps))
+
+
+_Taps = tuple[tuple[int, int], ...]  # (row, col) of each tap, the first row and column 0
+
+
+def _normalised(taps: _Taps) -> _Taps:
+    row0, col0 = min(t[0] for t in taps), min(t[1] for t in taps)
+    return tuple((r - row0, c - col0) for r, c in taps)
+
+
+def _sum_plan(taps: np.ndarray) -> tuple[_Add, ...]:
+    """How to sum the image shifted to each tap of ``taps`` with few whole-image additions.
+
+    The taps are ordered along the line (one per column, or one per row when the line is
+    steeper than 45 deg); the sum over a run of consecutive taps is the sum over its two
+    halves, split where the fewest distinct runs have to be summed (runs with the same shape
+    are summed once and shifted). The split is chosen per shape, by trying every one.
+    """
+    rows, cols = np.nonzero(taps)
+    along_cols = taps.shape[1] >= taps.shape[0]
+    ordered = sorted(zip(rows.tolist(), cols.tolist(), strict=True),
+                     key=lambda t: (t[1], t[0]) if along_cols else t)
+    best: dict[_Taps, tuple[frozenset[_Taps], int]] = {}
+
+    def choose(run: _Taps) -> frozenset[_Taps]:
+        if len(run) == 1:
+            return frozenset()
+        if run not in best:
+            options = []
+            for m in range(1, len(run)):
+                made = frozenset([run]) | choose(_normalised(run[:m])) | choose(_normalised(run[m:]))
+                options.append((len(made), abs(2 * m - len(run)), m, made))
+            count, _, m, made = min(options, key=lambda o: o[:3])
+            best[run] = (made, m)
+        return best[run][0]
+
+    sums: list[tuple[int, tuple[int, int], int, tuple[int, int], tuple[int, int]]] = []
+    node_of: dict[_Taps, int] = {}  # node 0 is the bordered image, step i makes node i + 1
+
+    def emit(run: _Taps) -> int:
+        if len(run) == 1:
+            return 0
+        if run not in node_of:
+            m = best[run][1]
+            left, right = run[:m], run[m:]
+            origin = (min(t[0] for t in run), min(t[1] for t in run))
+            at = [(min(t[0] for t in p) - origin[0], min(t[1] for t in p) - origin[1]) for p in (left, right)]
+            a, b = emit(_normalised(left)), emit(_normalised(right))
+            extent = (max(t[0] for t in run) - origin[0], max(t[1] for t in run) - origin[1])
+            sums.append((a, at[0], b, at[1], extent))
+            node_of[run] = len(sums)
+        return node_of[run]
+
+    whole = _normalised(tuple(ordered))
+    choose(whole)
+    emit(whole)
+    # buffers by liveness: a node's buffer is reused once its last sum is done, never by
+    # that sum itself (the inputs are read at an offset from the output)
+    last_use = {n: i for i, (a, _, b, _, _) in enumerate(sums) for n in (a, b)}
+    buffer_of, free, steps = {0: 0}, [], []
+    for i, (a, a_at, b, b_at, extent) in enumerate(sums):
+        out = free.pop() if free else max(buffer_of.values()) + 1
+        buffer_of[i + 1] = out
+        steps.append(_Add(buffer_of[a], a_at, buffer_of[b], b_at, extent, out))
+        free.extend(buffer_of[n] for n in {a, b} if last_use[n] == i)
+    return tuple(steps)
+
+
+#: per thread, the uint16 buffers of the last image shape and plan filtered: new buffers every
+#: call cost more than the sums (the pages of ~4 MB are faulted in again each time, 1-2 ms)
+_WORKSPACE = threading.local()
+
+
+def _buffers(shape: tuple[int, int], count: int) -> list[np.ndarray]:
+    held: list[np.ndarray] = getattr(_WORKSPACE, "buffers", [])
+    if not held or held[0].shape != shape:
+        held = []
+    held.extend(np.empty(shape, np.uint16) for _ in range(count - len(held)))
+    _WORKSPACE.buffers = held
+    return held
+
+
+def _sum_shifted(image: np.ndarray, line: _LineFilter) -> np.ndarray:
+    """``image`` correlated with ``line.kernel`` by ``line.plan``: exact uint16 sums (31 taps
+    of 255 fit) in reused buffers, the image bordered (replicated) and widened once, scaled by
+    1/taps and rounded to uint8 at the end. Adding uint8 to uint16 directly costs ten times
+    more than uint16 to uint16."""
+    height, width = image.shape[:2]
+    top_rows, left_cols = line.anchor[1], line.anchor[0]
+    padded_shape = (height + line.taps.shape[0] - 1, width + line.taps.shape[1] - 1)
+    buffers = _buffers(padded_shape, 1 + max(step.out for step in line.plan))
+    padded = buffers[0]
+    np.copyto(padded[top_rows:top_rows + height, left_cols:left_cols + width], image)
+    inside = padded[top_rows:top_rows + height]
+    inside[:, :left_cols] = inside[:, left_cols:left_cols + 1]
+    inside[:, left_cols + width:] = inside[:, left_cols + width - 1:left_cols + width]
+    padded[:top_rows] = padded[top_rows]
+    padded[top_rows + height:] = padded[top_rows + height - 1]
+    for step in line.plan:
+        rows, cols = padded_shape[0] - step.extent[0], padded_shape[1] - step.extent[1]
+        (a_row, a_col), (b_row, b_col) = step.a_at, step.b_at
+        cv2.add(buffers[step.a][a_row:a_row + rows, a_col:a_col + cols],
+                buffers[step.b][b_row:b_row + rows, b_col:b_col + cols], dst=buffers[step.out][:rows, :cols])
+    return cv2.convertScaleAbs(buffers[line.plan[-1].out][:height, :width], alpha=1.0 / cv2.countNonZero(line.taps))
 
 
 @dataclass(frozen=True)

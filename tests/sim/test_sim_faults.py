@@ -7,6 +7,8 @@ import math
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sim_helpers import DARK_THRESHOLD, disc_centroids, small_config
 
 from avs_cli.sim import faults as F
@@ -229,13 +231,53 @@ def test_an_axis_aligned_blur_is_a_box_filter_equal_to_filtering_with_its_kernel
     assert np.mean(blur.apply(image) != reference) < 1e-3
 
 
-@pytest.mark.parametrize("length_px, angle_deg", [(7, 30.0), (7, 45.0), (15, 45.0), (11, -60.0)])
-def test_an_oblique_blur_is_exactly_filtering_with_its_kernel(length_px, angle_deg):
+# ---- the blur's sum of shifted images (oblique lines) ---------------------------------------
+@pytest.mark.parametrize("length_px, angle_deg", [(7, 30.0), (7, 45.0), (15, 45.0), (11, -60.0), (31, 30.0)])
+def test_an_oblique_blur_equals_filtering_with_its_kernel_at_a_paper_size_image(length_px, angle_deg):
     blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
-    assert not F._line_filter(length_px, angle_deg).box
-    image = (np.random.default_rng(0).random((48, 64)) * 255).astype(np.uint8)
+    assert not F._line_filter(length_px, angle_deg).box  # the sum path is taken
+    image = (np.random.default_rng(0).random((512, 512)) * 255).astype(np.uint8)
     expected = cv2.filter2D(image, -1, blur.kernel(), borderType=cv2.BORDER_REPLICATE)
+    # stated tolerance: 1 grey level where the sum falls on a half
+    assert np.max(np.abs(blur.apply(image).astype(int) - expected)) <= 1
+    assert np.mean(blur.apply(image) != expected) < 1e-3
+
+
+@settings(max_examples=300, deadline=None)
+@given(length_px=st.integers(2, 31), angle_deg=st.floats(-180.0, 180.0),
+       shape=st.tuples(st.integers(1, 40), st.integers(1, 50)), seed=st.integers(0, 2**32 - 1))
+def test_a_blur_at_any_length_and_angle_is_within_a_grey_level_of_filtering_with_its_kernel(
+        length_px, angle_deg, shape, seed):
+    blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
+    image = np.random.default_rng(seed).integers(0, 256, shape, dtype=np.uint8)
+    expected = cv2.filter2D(image, -1, blur.kernel(), borderType=cv2.BORDER_REPLICATE)
+    result = blur.apply(image)
+    assert result.dtype == np.uint8 and result.shape == image.shape
+    assert np.max(np.abs(result.astype(int) - expected)) <= 1
+
+
+@pytest.mark.parametrize("length_px, angle_deg", [(7, 30.0), (31, 30.0), (21, -75.0), (31, 45.0)])
+def test_a_blurred_bright_pixel_is_the_kernel_footprint_mirrored(length_px, angle_deg):
+    blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
+    kernel = blur.kernel()
+    taps = np.count_nonzero(kernel)
+    image = np.zeros((64, 64), np.uint8)
+    image[32, 32] = taps  # each tap then adds exactly 1 grey level
+    # correlation: the output is the kernel turned half a turn, centred on the pixel
+    half = kernel.shape[0] // 2
+    expected = np.zeros_like(image)
+    expected[32 - half:32 + half + 1, 32 - half:32 + half + 1] = kernel[::-1, ::-1] > 0
     assert np.array_equal(blur.apply(image), expected)
+
+
+def test_an_oblique_blur_gives_the_same_image_every_time_and_leaves_its_input_alone():
+    blur = F.Blur(ALWAYS, length_px=21, angle_deg=33.0)
+    image = np.random.default_rng(1).integers(0, 256, (96, 128), dtype=np.uint8)
+    before = image.copy()
+    first = blur.apply(image)
+    F.Blur(ALWAYS, length_px=9, angle_deg=-50.0).apply(image[:40, :30])  # other buffers between
+    assert np.array_equal(blur.apply(image), first) and np.array_equal(image, before)
+    assert not np.shares_memory(first, blur.apply(image))  # each call returns its own image
 
 
 def test_a_skipped_frame_delivers_nothing_new_and_says_so(world):
