@@ -17,9 +17,10 @@ What each result depends on (written into ``diff.json`` as ``depends_on``):
 Outputs in the output folder: a new log in the format of the recorded one (``reprocess.mcap``,
 ``reprocess_rosbag2/`` with the recorded bag's storage, or ``reprocess.bag``) holding every
 recorded tick unchanged (its messages' bytes copied, ``/avs/step`` the recorded step; the
-recording's ``/tf_static`` and ``/robot_description`` once, copied likewise, where it has them:
-a log written without a scene, e.g. before these topics existed, gives a re-run log without
-them) plus the re-run's step at each tick's stamp on ``/reprocess/step`` (:data:`REPROCESS_STEP_TOPIC`; read it
+recording's ``/robot_description`` once and every ``/tf_static`` at its own stamp (a camera
+bump writes a second one mid-log, the new mount), copied likewise, where it has them: a log
+written without a scene, e.g. before these topics existed, gives a re-run log without them)
+plus the re-run's step at each tick's stamp on ``/reprocess/step`` (:data:`REPROCESS_STEP_TOPIC`; read it
 with :func:`avs_cli.logio.reader.read_steps`); its ``/avs/scenario`` is the re-run's resolved
 scenario and, where the format has metadata (MCAP, ROS 2 bag), ``reprocess_of``,
 ``reprocess_mode`` and ``reprocess_overrides`` say what it is. Also ``scenario.yaml`` (the
@@ -408,7 +409,8 @@ def _reprocess_in(
     n_expected = rec_scenario.n_ticks
     sink = None
     if log_path is not None:
-        # the recording's /tf_static and /robot_description, bytes unchanged, as a live log has them
+        # the recording's /tf_static (every one: a bump's lands at its stamp) and
+        # /robot_description, bytes unchanged, as a live log has them
         latched = reader.read_scene_messages(log)
         sink = open_sink(fmt, log_path, metadata, storage, latched=latched)
     with sink if sink is not None else nullcontext():

@@ -28,6 +28,7 @@ from avs_cli.logio.convert import (
     SCENE_TOPICS,
     TICK_TOPICS,
     TOPIC_SCENARIO,
+    TOPIC_TF_STATIC,
     TOPICS,
     Serialized,
     servo_step_from_message,
@@ -162,8 +163,9 @@ def read_bag_steps(path: Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
 
 
 def read_bag_scene_messages(path: Path) -> tuple[Serialized, ...]:
-    """The bag's first /tf_static and /robot_description messages as the bag holds them; see
-    :func:`avs_cli.logio.reader.read_scene_messages` (a bag's index finds them anywhere)."""
+    """The bag's every /tf_static and first /robot_description message as the bag holds them,
+    in time order; see :func:`avs_cli.logio.reader.read_scene_messages` (a bag's index finds
+    them anywhere: only these topics are read)."""
     found: list[Serialized] = []
     with open_bag(path) as reader:
         for topic in sorted(SCENE_TOPICS, key=list(TOPICS).index):  # the order avs writes them
@@ -177,7 +179,9 @@ def read_bag_scene_messages(path: Path) -> tuple[Serialized, ...]:
                 continue  # AnyReader.messages reads every topic when given none
             for connection, stamp_ns, data in reader.messages(connections=connections):
                 found.append(Serialized(topic, connection.msgtype, bytes(data), stamp_ns))
-                break
+                if topic != TOPIC_TF_STATIC:  # every /tf_static: a camera bump writes another
+                    break
+    found.sort(key=lambda message: message.stamp_ns)  # stable: at one stamp, the order avs writes
     return tuple(found)
 
 

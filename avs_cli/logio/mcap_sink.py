@@ -167,7 +167,7 @@ class McapSink(SinkBase):
             )
         return writer.mcap.register_channel(topic, MessageEncoding.CDR, self._schema_ids[msgtype])
 
-    def _add(self, writer: _McapFile, message: Serialized) -> None:
+    def _put(self, writer: _McapFile, message: Serialized) -> None:
         try:
             writer.mcap.add_message(
                 channel_id=self._connect(writer, message.topic, message.msgtype),

@@ -41,7 +41,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Message, Metadata, Schema, Statistics, SummaryOffset
 
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError, LogWarning
@@ -52,6 +52,7 @@ from avs_cli.logio.convert import (
     SCENE_TOPICS,
     TICK_TOPICS,
     TOPIC_SCENARIO,
+    TOPIC_TF_STATIC,
     TOPICS,
     Serialized,
     cdr_decoder,
@@ -69,6 +70,7 @@ ROSBAG1_MAGIC: Final = b"#ROSBAG V2.0\n"
 LogFormat = Literal["mcap", "rosbag2", "rosbag1"]
 _PREFIX: Final = struct.Struct("<BQ")  # record opcode, length of the record body [bytes]
 _FOOTER_BODY_BYTES: Final = 8 + 8 + 4  # summary_start, summary_offset_start, summary_crc
+_FOOTER_BODY: Final = struct.Struct("<QQI")
 
 
 @dataclass(frozen=True)
@@ -300,6 +302,14 @@ _MESSAGE_HEAD: Final = struct.Struct("<HIQQ")
 _VIEW_MIN_BYTES: Final = 64 * 1024
 _ZSTD: Final = zstandard.ZstdDecompressor()
 _OP_MESSAGE: Final = int(Opcode.MESSAGE)
+
+
+#: The summary records :func:`_summary_topic_counts` reads.
+_SUMMARY_RECORDS: Final[dict[int, Callable[[ReadDataStream], object]]] = {
+    Opcode.CHANNEL: Channel.read,
+    Opcode.STATISTICS: Statistics.read,
+    Opcode.SUMMARY_OFFSET: SummaryOffset.read,
+}
 
 
 def _parse(opcode: int, body: bytes | memoryview) -> object:
@@ -633,32 +643,127 @@ def read_metadata(path: str | Path) -> dict[str, str]:
 
 
 def read_scene_messages(path: str | Path) -> tuple[Serialized, ...]:
-    """The log's once-per-log scene messages (/tf_static, /robot_description; the first of
-    each), their bytes and log times exactly as the file holds them, in file order: what a
-    sink given them as ``latched`` copies into a new log of the same serialization.
+    """The log's scene messages: every /tf_static (a live log writes one at its first stamp and
+    another at each camera bump, the new mount) and the first /robot_description, their bytes
+    and log times exactly as the file holds them, in log-time order: what a sink given them as
+    ``latched`` copies into a new log of the same serialization, each at its own stamp.
 
-    A live log writes them at its first stamp, before the first tick; an MCAP log is read only
-    that far (a scene message stamped later is not looked for). A log without them gives ().
-    LogError if one of the topics has another type.
+    MCAP: a finished log whose statistics count one /tf_static (no bump) is read only as far
+    as its first stamp, where a live log writes them; one with more is read through its chunk
+    index, opening only the chunks that hold these topics. One without a summary (a killed
+    run) is scanned to its last complete chunk. A log without them gives (). LogError if one
+    of the topics has another type.
     """
     if _is_bag(path):
         return bag_reader.read_bag_scene_messages(Path(path))
-    found: dict[str, Serialized] = {}
-    first_ns: int | None = None
     with _RecordScan(_mcap_file(path)) as scan:
-        for channel, schema_name, message in scan.messages():
-            first_ns = message.log_time if first_ns is None else first_ns
-            if message.log_time > first_ns or len(found) == len(SCENE_TOPICS):
-                break
-            topic = channel.topic
-            if topic not in SCENE_TOPICS or topic in found:
-                continue
-            if schema_name != TOPICS[topic]:
-                raise LogError(
-                    f"{scan.path}: topic {topic} has type {schema_name!r}, expected {TOPICS[topic]}"
-                )
-            found[topic] = Serialized(topic, schema_name, bytes(message.data), message.log_time)
-    return tuple(found.values())
+        counts = _summary_topic_counts(scan) if scan.has_footer() else None
+        found: list[tuple[str, str, Message]] | None
+        if counts is not None and all(counts.get(topic, 0) <= 1 for topic in SCENE_TOPICS):
+            found = _first_stamp_messages(scan, SCENE_TOPICS)
+        else:
+            found = _indexed_messages(scan, SCENE_TOPICS) if counts is not None else None
+        if found is None:
+            found = [(c.topic, name, m) for c, name, m in scan.messages() if c.topic in SCENE_TOPICS]
+        return _scene_selection(scan.path, found)
+
+
+def _first_stamp_messages(scan: _RecordScan, topics: frozenset[str]) -> list[tuple[str, str, Message]]:
+    """(topic, type, message) of ``topics`` stamped at the file's first message's log time (the
+    file is read no further), the first of each."""
+    found: dict[str, tuple[str, str, Message]] = {}
+    first_ns: int | None = None
+    for channel, schema_name, message in scan.messages():
+        first_ns = message.log_time if first_ns is None else first_ns
+        if message.log_time > first_ns or len(found) == len(topics):
+            break
+        if channel.topic in topics and channel.topic not in found:
+            found[channel.topic] = (channel.topic, schema_name, message)
+    return list(found.values())
+
+
+def _summary_topic_counts(scan: _RecordScan) -> dict[str, int] | None:
+    """topic → message count from a finished file's Statistics and Channel records, found
+    through its summary offsets (a few hundred bytes read, the chunk index left unparsed);
+    None when the file has no summary offsets or no Statistics."""
+    footer_at = scan.size - len(MAGIC) - _FOOTER_BODY_BYTES - _PREFIX.size
+    _, summary_offset_start, _ = _FOOTER_BODY.unpack(_read_at(scan, footer_at + _PREFIX.size, _FOOTER_BODY_BYTES))
+    if summary_offset_start == 0:
+        return None
+    groups = {
+        record.group_opcode: record
+        for record in _records_in(_read_at(scan, summary_offset_start, footer_at - summary_offset_start), scan.path)
+        if isinstance(record, SummaryOffset)
+    }
+    if Opcode.STATISTICS not in groups or Opcode.CHANNEL not in groups:
+        return None
+    grouped = [
+        record
+        for opcode in (Opcode.STATISTICS, Opcode.CHANNEL)
+        for record in _records_in(_read_at(scan, groups[opcode].group_start, groups[opcode].group_length), scan.path)
+    ]
+    statistics = next((r for r in grouped if isinstance(r, Statistics)), None)
+    if statistics is None:
+        return None
+    counts: dict[str, int] = {}
+    for channel in (r for r in grouped if isinstance(r, Channel)):
+        counts[channel.topic] = counts.get(channel.topic, 0) + statistics.channel_message_counts.get(channel.id, 0)
+    return counts
+
+
+def _read_at(scan: _RecordScan, offset: int, length: int) -> bytes:
+    if offset < 0 or length < 0 or offset + length > scan.size:
+        raise LogError(f"{scan.path}: its footer points outside the file")
+    scan.file.seek(offset)
+    return scan.file.read(length)
+
+
+def _records_in(data: bytes, path: Path) -> Iterator[object]:
+    """The records framed in ``data`` (opcode, length, body): Statistics, Channel and
+    SummaryOffset ones parsed, any other skipped (None)."""
+    position = 0
+    while position + _PREFIX.size <= len(data):
+        opcode, length = _PREFIX.unpack_from(data, position)
+        body = data[position + _PREFIX.size : position + _PREFIX.size + length]
+        position += _PREFIX.size + length
+        kind = _SUMMARY_RECORDS.get(opcode)
+        try:
+            yield kind(ReadDataStream(io.BytesIO(body))) if kind is not None else None
+        except (McapError, ValueError, struct.error, EOFError) as error:
+            raise LogError(f"{path}: cannot parse a summary record (opcode {opcode:#x}): {error}") from error
+
+
+def _indexed_messages(scan: _RecordScan, topics: frozenset[str]) -> list[tuple[str, str, Message]] | None:
+    """(topic, type, message) of ``topics`` in log-time order, read through the summary's chunk
+    index (only the chunks holding them are opened); None when the file has no chunk index."""
+    scan.file.seek(0)
+    try:
+        reader = make_reader(scan.file)
+        summary = reader.get_summary()
+        if summary is None or not summary.chunk_indexes:
+            return None
+        return [
+            (channel.topic, schema.name if schema is not None else "", message)
+            for schema, channel, message in reader.iter_messages(topics=sorted(topics), log_time_order=True)
+        ]
+    except (McapError, ValueError, struct.error, zstandard.ZstdError, RuntimeError) as error:
+        # lz4 raises RuntimeError on a damaged frame
+        raise LogError(f"{scan.path}: cannot read its indexed chunks: {error}") from error
+
+
+def _scene_selection(path: Path, found: list[tuple[str, str, Message]]) -> tuple[Serialized, ...]:
+    """Every /tf_static and the first message of each other scene topic, type-checked."""
+    selected: list[Serialized] = []
+    seen: set[str] = set()
+    for topic, schema_name, message in found:
+        if schema_name != TOPICS[topic]:
+            raise LogError(f"{path}: topic {topic} has type {schema_name!r}, expected {TOPICS[topic]}")
+        if topic in seen and topic != TOPIC_TF_STATIC:
+            continue
+        seen.add(topic)
+        selected.append(Serialized(topic, schema_name, bytes(message.data), message.log_time))
+    selected.sort(key=lambda message: message.stamp_ns)  # stable: a scan gives file order
+    return tuple(selected)
 
 
 def read_scenario_yaml(path: str | Path) -> str:

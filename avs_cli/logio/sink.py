@@ -78,9 +78,12 @@ class SinkBase:
     and with it the ``scene`` (if given: /tf_static, /robot_description; CameraInfo beside
     every image and template boxes in the overlays). ``latched``: /tf_static and
     /robot_description messages read from another log of this serialization
-    (:func:`~avs_cli.logio.reader.read_scene_messages`), written after the scenario with their
-    bytes and stamps unchanged, in place of the scene's for their topics (how a re-run's log
-    carries its recording's).
+    (:func:`~avs_cli.logio.reader.read_scene_messages`), written with their bytes and stamps
+    unchanged, in place of the scene's for their topics (how a re-run's log carries its
+    recording's): the first of each after the scenario; any later /tf_static (a camera bump's
+    new mount) when the log reaches its stamp, i.e. before the first other message stamped at
+    or after it (where a live log's :meth:`write_static_transforms` puts it), the rest when
+    the log is finished. /robot_description is once per log: a second one is a LogError.
     Subclasses provide :meth:`_open_writer` and :meth:`_new_connection`; messages are CDR unless a
     subclass overrides :meth:`_scenario_message`, :meth:`_tick_messages`, :meth:`_step_message`.
     """
@@ -103,7 +106,19 @@ class SinkBase:
         self._path = Path(path)
         self._metadata = dict(metadata)
         self._scene = scene
-        self._latched = {message.topic: message for message in latched}
+        #: the first latched message of each topic: written with the scenario
+        self._latched: dict[str, Serialized] = {}
+        #: the later /tf_static ones, oldest first: each written when the log reaches its stamp
+        self._latched_later: list[Serialized] = []
+        for message in latched:
+            if message.topic not in self._latched:
+                self._latched[message.topic] = message
+            elif message.topic == TOPIC_TF_STATIC:
+                self._latched_later.append(message)
+            else:
+                raise LogError(f"{path}: more than one latched {message.topic} message")
+        # stable: two at one stamp keep their order, as the recording wrote them
+        self._latched_later.sort(key=lambda message: message.stamp_ns)
         self._writer = None
         self._connections: dict = {}
         self._scenario_written = False
@@ -232,6 +247,7 @@ class SinkBase:
             return
         try:
             self._ensure_scenario(writer, 0)
+            self._write_latched_later(writer, None)
             writer.close()
         except Exception as error:  # OSError, rosbags' WriterError, our LogError
             # Don't mask the error that ended the with block; report ours only if it's the first.
@@ -243,11 +259,22 @@ class SinkBase:
     def _ensure_scenario(self, writer, stamp_ns: int) -> None:
         if not self._scenario_written:
             self._scenario_written = True
-            self._add(writer, self._scenario_message(stamp_ns))
+            # _put: a later latched /tf_static waits for the ticks, even one at this stamp
+            self._put(writer, self._scenario_message(stamp_ns))
             for message in self._scene_messages(stamp_ns):
-                self._add(writer, message)
+                self._put(writer, message)
+
+    def _write_latched_later(self, writer, stamp_ns: int | None) -> None:
+        """The later latched /tf_static messages stamped at or before ``stamp_ns`` (None: all)."""
+        while self._latched_later and (stamp_ns is None or self._latched_later[0].stamp_ns <= stamp_ns):
+            self._put(writer, self._latched_later.pop(0))
 
     def _add(self, writer, message: Serialized) -> None:
+        if self._latched_later:
+            self._write_latched_later(writer, message.stamp_ns)
+        self._put(writer, message)
+
+    def _put(self, writer, message: Serialized) -> None:
         try:
             writer.write(self._connect(writer, message.topic, message.msgtype), message.stamp_ns, message.data)
         except OSError as error:
