@@ -62,6 +62,8 @@ STABLE = ("tracked", "sluggish")
 #: two peak errors within this ratio are "about equal" on the page
 ABOUT_EQUAL_RATIO = 1.25
 RUNS_DIR = "runs"
+#: the study's findings (``avs study`` writes them beside its page), relative to the repository root
+STUDY_FINDINGS = Path("results/study/findings.json")
 #: the runs whose d_x, d_y, λ, φ the page plots over time: (family, gain)
 PATH_FIGURE_RUNS = (("eq5", None), ("eq14", 0.03), ("eq14", None), ("eq14-all", None))
 _GAIN_RE = re.compile(r"=\s*([0-9.eE+-]+)")
@@ -275,7 +277,10 @@ def _fmt(v: float | None, digits: int = 3) -> str:
 
 def page(rows: Sequence[ClaimRow], scenario, verdict: str, reasons: Sequence[str], command: str,
          figures: Sequence[str], scales: dict[str, np.ndarray] | None = None,
-         sweep_path: Path = Path("scenarios/claims/claims.yaml")) -> str:
+         sweep_path: Path = Path("scenarios/claims/claims.yaml"), study: dict | None = None) -> str:
+    """The page. ``study``: the study's findings (:func:`~avs_cli.experiment.study_findings.findings_json`),
+    whose side-by-sides of the two laws make the page's verdict with this sweep's
+    (:func:`overall_verdict`); None: this sweep's verdict alone."""
     motion_names = [p.name for p in phases(scenario) if p.motion is not None]
     c = scenario.controller
     lines = [
@@ -290,10 +295,18 @@ def page(rows: Sequence[ClaimRow], scenario, verdict: str, reasons: Sequence[str
         "scale and rotation can be given large gains while the distortional directions stay slow, which "
         "improves tracking \"without losing the stability\".",
         "",
-        f"## Verdict: {verdict}",
+        f"## Verdict: {overall_verdict(verdict, study)}",
         "",
     ]
+    if study is not None:
+        lines += [f"On the paper's own conditions (this sweep: one seed, no noise, the paper's Ĵ(0), "
+                  f"common guards): **{verdict}**.", ""]
     lines += [f"- {r}." for r in reasons]
+    if study is not None:
+        lines += ["", "Under the study's conditions ([`results/study/README.md`](../study/README.md): "
+                  "equal initial guesses, guards for both or for neither, ten seeds with camera noise, "
+                  f"latency, the tilts): **{study['claim_summary']}**.", ""]
+        lines += [f"- {c['sentence']}." for c in study["claim_cases"]]
     lines += ["", "In numbers, phase by phase (best tracked set of each family):", ""]
     lines += [f"- {line}." for line in plain_statement(rows, motion_names)]
     if scales:
@@ -348,6 +361,22 @@ def page(rows: Sequence[ClaimRow], scenario, verdict: str, reasons: Sequence[str
     return "\n".join(lines)
 
 
+def overall_verdict(verdict: str, study: dict | None) -> str:
+    """This sweep's verdict joined with the study's cases: *supported* when both support the
+    claim (every case of the study: eq. 14 tracks better), *not supported* when this sweep's
+    verdict is and no case of the study supports it either, else *partly supported* (the
+    page lists where it holds)."""
+    if study is None:
+        return verdict
+    cases = study.get("claim_cases", [])
+    better = sum(1 for c in cases if c["outcome"] == "eq14 tracks better")
+    if verdict == "supported" and cases and better == len(cases):
+        return "supported"
+    if verdict == "not supported" and better == 0:
+        return "not supported"
+    return "partly supported"
+
+
 def _own(motion) -> str:
     from avs_cli.experiment.metrics import own_feature
 
@@ -389,10 +418,14 @@ def make_claims_page(
     command: str = "avs claims",
     root: Path = Path("."),
     on_finish: Callable[[dict, object], None] | None = None,
+    study_findings: Path | None = STUDY_FINDINGS,
 ) -> tuple[str, Path]:
     """Run the claims sweep (unless ``reuse`` and ``out_dir/runs/index.json`` exists) through
     the batch seam into ``out_dir/runs`` and write ``out_dir/README.md`` with its table,
-    figures and fingerprint. Returns (the claim's verdict, page path)."""
+    figures and fingerprint. ``study_findings`` (relative to ``root``): the study's findings,
+    quoted and joined into the verdict where the file exists; it is then one of the page's
+    inputs, so a regenerated study makes this page stale too. Returns (the page's verdict,
+    page path)."""
     from avs_cli.experiment.batch import run_batch
     from avs_cli.experiment.fingerprint import footer, stamp
     from avs_cli.experiment.sweep import plan
@@ -401,6 +434,10 @@ def make_claims_page(
     batch_plan = plan([sweep_path])
     scenario = scenario_from_mapping(batch_plan.runs[0].scenario, str(sweep_path))
     inputs = page_inputs(sweep_path, root)
+    study = None
+    if study_findings is not None and (Path(root) / study_findings).is_file():
+        study = json.loads((Path(root) / study_findings).read_text())
+        inputs = sorted({*inputs, Path(study_findings)})
     if not (reuse and (runs / "index.json").exists()):
         if executor is None:
             raise ScenarioError("avs claims needs an executor to run the study (or --reuse)")
@@ -437,6 +474,6 @@ def make_claims_page(
             if sc is not None:
                 scales[r.label] = sc
     path = out_dir / "README.md"
-    text = page(rows, scenario, verdict, reasons, command, figures, scales, sweep_path)
+    text = page(rows, scenario, verdict, reasons, command, figures, scales, sweep_path, study)
     write_atomic(path, text + footer(stamp(inputs, root, command, batches=[runs])))
-    return verdict, path
+    return overall_verdict(verdict, study), path

@@ -25,9 +25,14 @@ from typing import Any
 import numpy as np
 
 from avs_cli.errors import ScenarioError
+from avs_cli.experiment.study_findings import findings_json, findings_section, metric_value
+from avs_cli.experiment.study_metrics import RETURN_FRACTION
+from avs_cli.logio.safe_io import write_atomic
 
 STUDY_DIR = Path("scenarios/study")
 RUNS_DIR = "runs"
+#: the findings as data, beside the page (the claims page quotes them)
+FINDINGS_JSON = "findings.json"
 #: (sweep file stem, section title, what the section asks)
 SECTIONS = (
     ("central", "1. The central case: tilts, with and without gain scheduling",
@@ -44,6 +49,31 @@ SECTIONS = (
     ("seventh", "7. The seventh joint", "S3 locked (the paper) against all seven joints, with and without "
                                          "joint-limit avoidance."),
 )
+#: section 6: the rules the tables read runs by, and why they read the paper's figures fairly
+CHECKS_SECTION = f"""## 6. Better checks
+
+Beside the paper checks of `scenarios/hosoda1998.yaml` (kept, and still judged by `avs run` and the
+nightly batch: each motion's own feature moves most, its peak within a tolerance), the tables read
+every run by three rules:
+
+- **Residual ratios.** A phase's peak point error over the peak displacement the points would have
+  had with the arm still (the *uncompensated* view, from the simulation's truth, for the log only):
+  0 is perfect compensation, 1 none, above 1 the arm made the view worse. The own-feature residual
+  ratio does the same for the feature the motion drives (d_x for a move right, d_y up, φ for a turn
+  about the optical axis, λ for a move away).
+- **Effective gains.** The eigenvalues of J Ĵ⁺ (the true J from the log's truth, Ĵ the estimate the
+  controller used): a direction with Re ≤ 0 does not converge at that tick. The tables give the
+  minimum over every tick.
+- **Return time.** After a motion ends, the time until the largest point error stays below
+  {RETURN_FRACTION:.0%} of the motion's uncompensated displacement (the phase table; none: never),
+  beside the first table's return time, which uses the scenario's tolerances.
+
+Why this is a fair reading of Figs. 9–12: the figures plot each affine feature's error through each
+motion and the paper reads them as "the feature a motion excites is compensated and comes back".
+A peak divided by a tolerance of our choosing depends on that choice (a loose λ tolerance passes a
+large λ error) and rewards a feature that lags (it moves less because it follows late). Dividing by
+what the motion would have done to the view puts every feature and every motion on one scale set by
+the motion itself, and a lag shows as a larger ratio instead of passing."""
 #: table columns: (header, how to read it from a summary, worst = "max" | "min")
 COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("peak point error [px]", "all.peak_point_error_px", "max"),
@@ -96,17 +126,6 @@ def reduce_plan(plan: Any, stem_of: Callable[[Any], str]) -> Any:
 
 
 # ---- reading the runs -----------------------------------------------------------------------
-
-
-def _value(summary: dict | None, name: str) -> Any:
-    from avs_cli.experiment import expect
-
-    if summary is None:
-        return None
-    if name.startswith("end."):
-        ph = summary.get("phases") or []
-        return ph[-1].get(name[4:]) if ph else None
-    return expect.metric_value(summary, name, expect.PhaseKeys({}))
 
 
 #: below this (relative to the largest value of a cell, or absolutely) a number is round-off
@@ -162,7 +181,7 @@ def section_table(groups: Sequence[tuple[str, list[dict], list[dict | None]]]) -
     lines = [head, "|" + "---|" * (len(COLUMNS) + 2)]
     for label, rows, sums in groups:
         done = sum(1 for r in rows if r.get("outcome") == "completed")
-        cells = [_cell([_value(s, name) for s in sums], worst) for _, name, worst in COLUMNS]
+        cells = [_cell([metric_value(s, name) for s in sums], worst) for _, name, worst in COLUMNS]
         lines.append(f"| {label} | {len(rows)} ({done}) | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -260,7 +279,8 @@ def expectation_lines(the_plan: Any, index: dict, batch_dir: Path) -> str:
     return text
 
 
-def page(sections: Sequence[tuple[str, str, str, list, str]], reduced: bool, command: str) -> str:
+def page(sections: Sequence[tuple[str, str, str, list, str]], reduced: bool, command: str,
+         findings: str = "") -> str:
     lines = ["# The study of issue 12: the paper's claim tested the way a reviewer would", ""]
     if reduced:
         lines += ["> **REDUCED RUN.** These numbers come from `avs study --reduced`: "
@@ -274,8 +294,14 @@ def page(sections: Sequence[tuple[str, str, str, list, str]], reduced: bool, com
               "`avs_cli/experiment/study_metrics.py`; the point residual ratio is the peak point error over "
               "the peak displacement the view would have had with the arm still (0 perfect, 1 = the arm did "
               "nothing); min Re eig(J Ĵ⁺) ≤ 0 is a loop direction that does not converge (the minimum over every "
-              "tick, so one bad tick shows). Images from each scenario's `camera.renderer`.", ""]
+              "tick, so one bad tick shows). Images from each scenario's `camera.renderer`. The simulation is "
+              "deterministic: seeds differ only by the camera's noise (`camera.noise_std`, which each sweep "
+              "sets), so a set without noise is its seeds' identical copies.", ""]
+    if findings:
+        lines += [findings, ""]
     for title, blurb, table, figure, extra in sections:
+        if title.startswith("7."):
+            lines += [CHECKS_SECTION, ""]
         lines += [f"## {title}", "", blurb, "", table, ""]
         if extra:
             lines += [extra, ""]
@@ -296,6 +322,7 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
     stems = [s for s, _, _ in SECTIONS if not only or s in only]
     inputs: set[Path] = set()
     built = []
+    by_stem: dict[str, list] = {}  # the sections' groups, which the findings read
     batch_dirs: list[Path] = []  # the batches the page is made from: their code is its fingerprint
     for stem, title, blurb in SECTIONS:
         if stem not in stems:
@@ -318,7 +345,7 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
             run_batch(the_plan, runs, executor, command=command, figures=False, keep_logs=False,
                       on_finish=on_finish)
         index = json.loads((runs / "index.json").read_text())
-        groups = _groups(index, runs)
+        groups = by_stem[stem] = _groups(index, runs)
         out_dir.mkdir(parents=True, exist_ok=True)
         figure = f"{stem}.png" if residual_figure(groups, title, out_dir / f"{stem}.png") else ""
         extra = phase_table(groups) if stem in ("central", "baselines") else ""
@@ -332,5 +359,8 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
                             "(the page names its inputs relative to it)") from None
     path = out_dir / "README.md"
     made_by = command + (" --reduced" if reduced else "")
-    path.write_text(page(built, reduced, made_by) + footer(stamp(rel, Path(root), made_by, batches=batch_dirs)))
+    data = findings_json(by_stem)
+    write_atomic(out_dir / FINDINGS_JSON, json.dumps(data, indent=1, ensure_ascii=False) + "\n")
+    write_atomic(path, page(built, reduced, made_by, findings_section(data))
+                 + footer(stamp(rel, Path(root), made_by, batches=batch_dirs)))
     return path

@@ -5,7 +5,7 @@
 sweep: study-adaptation
 description: RLS and rho, W0, lambda in percent, a short excitation, on the paper path.
 base: ../hosoda1998.yaml
-set: {expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
+set: {camera.noise_std: 2.0, expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
 # Found in the full run (results/study/README.md; identical seeds: no camera noise): the
 # paper's fixed-W estimator leaves Ĵ_a's λ row 468x the true one at the end; RLS with ρ = 0.99
 # brings it to 8x and gives the smallest peak (7.0 px against 9.3); ρ = 0.95 diverges on the

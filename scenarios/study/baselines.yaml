@@ -6,7 +6,7 @@
 sweep: study-baselines
 description: eq5 vs eq14 from one initial guess, and the oracle, with common or no guards.
 base: ../hosoda1998.yaml
-set: {controller.J_a0: from_J_x0, expect: []}   # no paper checks of hosoda1998.yaml: not this study's
+set: {camera.noise_std: 2.0, controller.J_a0: from_J_x0, expect: []}   # no paper checks of hosoda1998.yaml: not this study's
 
 variants:
   - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03,

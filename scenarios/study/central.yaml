@@ -8,6 +8,7 @@
 sweep: study-central
 description: The tilts with and without the paper's gain scheduling, and the baselines.
 base: tilt.yaml
+set: {camera.noise_std: 2.0}   # seeds differ by their camera noise; without it, ten seeds are ten copies
 variants:
   - {label: eq14 scheduled, set: {controller.K_a: [0.03, 0.03, 0.8, 1.5], controller.K_x: 0.001,
                                    expect: ["all.point_residual_ratio > 1.1"]}}

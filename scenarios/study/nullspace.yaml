@@ -4,7 +4,7 @@
 sweep: study-nullspace
 description: mu from 0 to 100 for eq14, and eq13, on the paper path.
 base: ../hosoda1998.yaml
-set: {expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
+set: {camera.noise_std: 2.0, expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
 # Found in the full run (results/study/README.md; identical seeds: no camera noise): the point
 # term's share of u falls from 96 % (μ = 0) to nothing (μ ≥ 20), where eq. (14) is eq. (13);
 # the paper's μ = 5 leaves it 12 %. The less the point term acts, the smaller the peak point

@@ -4,7 +4,7 @@
 sweep: study-seventh
 description: S3 locked (the paper) against all seven joints, with and without joint-limit avoidance.
 base: ../hosoda1998.yaml
-set: {expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
+set: {camera.noise_std: 2.0, expect: []}   # the paper checks of hosoda1998.yaml are not this study's; see the page
 # Found in the full run (results/study/README.md; identical seeds: no camera noise): seven
 # joints change little (peak 9.21 against 9.26 px, worst-phase residual ratio 1.49 against
 # 1.33); with joint-limit avoidance in the null space the peak is 8.2 px and the worst phase
