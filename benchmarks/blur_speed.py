@@ -3,7 +3,7 @@
 For each length and angle, the median ms per call of ``Blur.apply`` (a box filter when the
 line is one row or column, else the plan of shifted sums) and of
 ``cv2.filter2D(image, -1, Blur.kernel(), borderType=cv2.BORDER_REPLICATE)``, which it equals
-up to 1 grey level, over ``--calls`` calls each (default 100, wall time, ``time.perf_counter``:
+up to 1 grey level, over ``--calls`` alternating calls each (default 100, wall time, ``time.perf_counter``:
 the tick's budget is wall time; the fault layer may take 10 % of the ~3.8 ms tick). Also
 prints the load average at the start and the end, since the machine may be shared.
 
@@ -28,15 +28,18 @@ ANGLES_DEG = (0.0, 15.0, 30.0, 45.0, 60.0, 90.0)
 ALWAYS = F.Window(0.0, 1e9)
 
 
-def median_ms(fn: Callable[[], object], calls: int) -> float:
-    """Median wall ms of ``fn()`` over ``calls`` calls, after one untimed call."""
-    fn()
-    times = []
+def median_ms(new: Callable[[], object], old: Callable[[], object], calls: int) -> tuple[float, float]:
+    """Median wall ms of ``new()`` and of ``old()`` over ``calls`` calls each, after one untimed
+    call of each; the calls alternate, so that both see the same load."""
+    new()
+    old()
+    new_s, old_s = [], []
     for _ in range(calls):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
+        for fn, times in ((new, new_s), (old, old_s)):
+            start = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(new_s)), 1e3 * float(np.median(old_s))
 
 
 def main() -> None:
@@ -53,9 +56,9 @@ def main() -> None:
         for angle_deg in ANGLES_DEG:
             blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
             kernel = blur.kernel()
-            new_ms = median_ms(lambda b=blur: b.apply(image), args.calls)
-            old_ms = median_ms(lambda k=kernel: cv2.filter2D(image, -1, k, borderType=cv2.BORDER_REPLICATE),
-                               args.calls)
+            new_ms, old_ms = median_ms(
+                lambda b=blur: b.apply(image),
+                lambda k=kernel: cv2.filter2D(image, -1, k, borderType=cv2.BORDER_REPLICATE), args.calls)
             worst_ms = max(worst_ms, new_ms)
             cells.append(f"{new_ms:5.3f} / {old_ms:5.3f}")
         print(f"{length_px:9d} | " + " | ".join(cells))

@@ -91,6 +91,12 @@ class Lighting:
         return float(min(1.0, max(0.0, min(up, down))))
 
 
+#: up to this many taps an oblique blur filters its bounding box densely (at most 8 x 8, below
+#: the size where cv2.filter2D turns to its DFT): measured at 512 x 512, that is 0.02-0.06 ms
+#: faster than the shifted sums up to 7 taps, level at 8-9, slower beyond
+DENSE_MAX_TAPS = 8
+
+
 @dataclass(frozen=True)
 class Blur:
     window: Window
@@ -105,39 +111,56 @@ class Blur:
     def apply(self, image: np.ndarray) -> np.ndarray:
         """``image`` filtered with :meth:`kernel` (correlation, borders replicated), uint8.
 
-        The taps are equal, so the filter is a sum of shifted copies of the image divided by
-        their count. When they are one row or one column (angles near 0 or 90 deg) the sum is
-        a box filter, whose cost does not grow with the length. Otherwise the sum is built
-        from a plan made once per length and angle (:func:`_sum_plan`): the taps of a line
-        repeat in a few patterns, so the sum of a part of the line is the sum of two smaller
-        parts, shifted, and a part that occurs twice is summed once. Up to 31 px that is at
-        most 8 additions of whole images (uint16, exact), the last one scaled by 1/taps and
-        rounded to uint8; the image is bordered (replicated) once. Measured at 512 x 512
-        (median, ``benchmarks/blur_speed.py``): 0.1-0.3 ms at every angle and length up to
-        31 px, where :func:`cv2.filter2D` with the kernel takes 0.3-0.5 ms below 11 x 11 and
-        3.6-8 ms above, when it switches to its DFT.
+        The taps are equal, so the filter is the sum of the image shifted to each tap, divided
+        by their count. Three ways, by what is fastest (medians at 512 x 512,
+        ``benchmarks/blur_speed.py``):
 
-        Both paths equal filtering with the kernel up to the rounding of a sum that falls on
-        a half (1 grey level at most).
+        - one row or one column of taps (angles near 0 or 90 deg): a box filter, whose cost
+          does not grow with the length;
+        - up to :data:`DENSE_MAX_TAPS` taps: :func:`cv2.filter2D` over the kernel's bounding
+          box (at most 8 x 8, so never its DFT);
+        - more: a plan made once per length and angle (:func:`_sum_plan`). The taps of a line
+          repeat in a few patterns, so the sum over a run of taps is the sum over two shorter
+          runs, shifted, and a run that occurs twice is summed once: up to 31 px, at most 8
+          additions of whole uint16 images (exact), then one scaling by 1/taps rounded to
+          uint8; the image is bordered (replicated) once.
+
+        Why: filter2D over the bounding box switches to its DFT from 11 x 11 (15 px at any
+        oblique angle), 3.6 ms when measured quiet and 7-7.5 ms with the machine at load
+        2.9-3.4, where the sums took 0.31-0.69 ms (15-31 px) and filter2D below the DFT
+        0.31-0.52 ms (7-11 px); see the benchmark for the table.
+
+        Every way equals filtering with the kernel up to the rounding of a sum that falls on a
+        half (1 grey level at most).
         """
         line = _line_filter(self.length_px, self.angle_deg)
         if line.box:
             ksize = (line.taps.shape[1], line.taps.shape[0])
             return cv2.boxFilter(image, -1, ksize, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
+        if cv2.countNonZero(line.taps) <= DENSE_MAX_TAPS:
+            return cv2.filter2D(image, -1, line.taps, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
         return _sum_shifted(image, line)
 
 
 class _Add(NamedTuple):
-    """One step of a sum plan: buffer ``out`` gets buffer ``a`` from ``a_at`` (row, col) plus
-    buffer ``b`` from ``b_at``, the sum of taps spanning ``extent`` (rows, cols) beyond its
-    first row and column. Buffer 0 starts with the bordered image."""
+    """One step of a sum plan, in the frame of the bordered image: buffer ``out`` gets buffer
+    ``a`` plus buffer ``b`` read ``b_at`` (rows, cols) further, over the pixels whose taps all
+    fall inside: ``low`` from the top left, ``high`` from the bottom right. A buffer holds the
+    sum over some taps indexed by where its first tap falls, so ``a`` (the first taps) is read
+    where it is written: the sum may be made in place. Buffer 0 starts with the image."""
 
     a: int
-    a_at: tuple[int, int]
     b: int
     b_at: tuple[int, int]
-    extent: tuple[int, int]
+    low: tuple[int, int]
+    high: tuple[int, int]
     out: int
+
+
+class _SumPlan(NamedTuple):
+    steps: tuple[_Add, ...]
+    first: tuple[int, int]  # (row, col) of the first tap in the kernel's bounding box
+    buffers: int
 
 
 class _LineFilter(NamedTuple):
@@ -145,7 +168,7 @@ class _LineFilter(NamedTuple):
     taps: np.ndarray  # its bounding box
     anchor: tuple[int, int]  # (x, y) of the kernel's centre in ``taps``
     box: bool  # one row or one column of taps
-    plan: tuple[_Add, ...]  # the sum of the taps, as additions of shifted nodes
+    plan: _SumPlan  # the sum of the taps, as additions of shifted sums
 
 
 @functools.lru_cache(maxsize=64)
@@ -168,26 +191,29 @@ def _line_filter(length_px: int, angle_deg: float) -> _LineFilter:
                        min(taps.shape) == 1 and bool(np.all(taps > 0)), _sum_plan(taps))
 
 
-_Taps = tuple[tuple[int, int], ...]  # (row, col) of each tap, the first row and column 0
+_Taps = tuple[tuple[int, int], ...]  # (row, col) of each tap, from the first one
 
 
-def _normalised(taps: _Taps) -> _Taps:
-    row0, col0 = min(t[0] for t in taps), min(t[1] for t in taps)
+def _from_first(taps: _Taps) -> _Taps:
+    row0, col0 = taps[0]
     return tuple((r - row0, c - col0) for r, c in taps)
 
 
-def _sum_plan(taps: np.ndarray) -> tuple[_Add, ...]:
+def _sum_plan(taps: np.ndarray) -> _SumPlan:
     """How to sum the image shifted to each tap of ``taps`` with few whole-image additions.
 
     The taps are ordered along the line (one per column, or one per row when the line is
     steeper than 45 deg); the sum over a run of consecutive taps is the sum over its two
-    halves, split where the fewest distinct runs have to be summed (runs with the same shape
-    are summed once and shifted). The split is chosen per shape, by trying every one.
+    parts, split where the fewest distinct runs have to be summed (runs with the same shape
+    are summed once and shifted). The split is chosen per shape, by trying every one. Then
+    buffers are given by liveness, in place where the first part is not needed again: each
+    buffer costs cache (a 512 x 512 uint16 image is 0.5 MB; beyond four, the sums slow down
+    by half).
     """
     rows, cols = np.nonzero(taps)
     along_cols = taps.shape[1] >= taps.shape[0]
-    ordered = sorted(zip(rows.tolist(), cols.tolist(), strict=True),
-                     key=lambda t: (t[1], t[0]) if along_cols else t)
+    ordered = tuple(sorted(zip(rows.tolist(), cols.tolist(), strict=True),
+                           key=lambda t: (t[1], t[0]) if along_cols else t))
     best: dict[_Taps, tuple[frozenset[_Taps], int]] = {}
 
     def choose(run: _Taps) -> frozenset[_Taps]:
@@ -196,42 +222,44 @@ def _sum_plan(taps: np.ndarray) -> tuple[_Add, ...]:
         if run not in best:
             options = []
             for m in range(1, len(run)):
-                made = frozenset([run]) | choose(_normalised(run[:m])) | choose(_normalised(run[m:]))
+                made = frozenset([run]) | choose(_from_first(run[:m])) | choose(_from_first(run[m:]))
                 options.append((len(made), abs(2 * m - len(run)), m, made))
-            count, _, m, made = min(options, key=lambda o: o[:3])
+            _, _, m, made = min(options, key=lambda o: o[:3])
             best[run] = (made, m)
         return best[run][0]
 
-    sums: list[tuple[int, tuple[int, int], int, tuple[int, int], tuple[int, int]]] = []
-    node_of: dict[_Taps, int] = {}  # node 0 is the bordered image, step i makes node i + 1
+    sums: list[tuple[int, int, tuple[int, int], tuple[int, int], tuple[int, int]]] = []
+    node_of: dict[_Taps, int] = {}  # node 0 is the bordered image, sum i makes node i + 1
 
     def emit(run: _Taps) -> int:
         if len(run) == 1:
             return 0
         if run not in node_of:
             m = best[run][1]
-            left, right = run[:m], run[m:]
-            origin = (min(t[0] for t in run), min(t[1] for t in run))
-            at = [(min(t[0] for t in p) - origin[0], min(t[1] for t in p) - origin[1]) for p in (left, right)]
-            a, b = emit(_normalised(left)), emit(_normalised(right))
-            extent = (max(t[0] for t in run) - origin[0], max(t[1] for t in run) - origin[1])
-            sums.append((a, at[0], b, at[1], extent))
+            a, b = emit(_from_first(run[:m])), emit(_from_first(run[m:]))
+            low = (-min(r for r, _ in run), -min(c for _, c in run))
+            high = (max(r for r, _ in run), max(c for _, c in run))
+            sums.append((a, b, run[m], low, high))
             node_of[run] = len(sums)
         return node_of[run]
 
-    whole = _normalised(tuple(ordered))
+    whole = _from_first(ordered)
     choose(whole)
     emit(whole)
-    # buffers by liveness: a node's buffer is reused once its last sum is done, never by
-    # that sum itself (the inputs are read at an offset from the output)
-    last_use = {n: i for i, (a, _, b, _, _) in enumerate(sums) for n in (a, b)}
+    last_use = {n: i for i, (a, b, *_) in enumerate(sums) for n in (a, b)}
     buffer_of, free, steps = {0: 0}, [], []
-    for i, (a, a_at, b, b_at, extent) in enumerate(sums):
-        out = free.pop() if free else max(buffer_of.values()) + 1
+    for i, (a, b, b_at, low, high) in enumerate(sums):
+        if last_use[a] == i and a != b:
+            out = buffer_of[a]  # same pixel read and written: safe in place
+        else:
+            out = free.pop() if free else max(buffer_of.values()) + 1
+            if last_use[a] == i:
+                free.append(buffer_of[a])
+        if last_use[b] == i and b != a:
+            free.append(buffer_of[b])
         buffer_of[i + 1] = out
-        steps.append(_Add(buffer_of[a], a_at, buffer_of[b], b_at, extent, out))
-        free.extend(buffer_of[n] for n in {a, b} if last_use[n] == i)
-    return tuple(steps)
+        steps.append(_Add(buffer_of[a], buffer_of[b], b_at, low, high, out))
+    return _SumPlan(tuple(steps), ordered[0], 1 + max(buffer_of.values()))
 
 
 #: per thread, the uint16 buffers of the last image shape and plan filtered: new buffers every
@@ -256,7 +284,7 @@ def _sum_shifted(image: np.ndarray, line: _LineFilter) -> np.ndarray:
     height, width = image.shape[:2]
     top_rows, left_cols = line.anchor[1], line.anchor[0]
     padded_shape = (height + line.taps.shape[0] - 1, width + line.taps.shape[1] - 1)
-    buffers = _buffers(padded_shape, 1 + max(step.out for step in line.plan))
+    buffers = _buffers(padded_shape, line.plan.buffers)
     padded = buffers[0]
     np.copyto(padded[top_rows:top_rows + height, left_cols:left_cols + width], image)
     inside = padded[top_rows:top_rows + height]
@@ -264,12 +292,16 @@ def _sum_shifted(image: np.ndarray, line: _LineFilter) -> np.ndarray:
     inside[:, left_cols + width:] = inside[:, left_cols + width - 1:left_cols + width]
     padded[:top_rows] = padded[top_rows]
     padded[top_rows + height:] = padded[top_rows + height - 1]
-    for step in line.plan:
-        rows, cols = padded_shape[0] - step.extent[0], padded_shape[1] - step.extent[1]
-        (a_row, a_col), (b_row, b_col) = step.a_at, step.b_at
-        cv2.add(buffers[step.a][a_row:a_row + rows, a_col:a_col + cols],
-                buffers[step.b][b_row:b_row + rows, b_col:b_col + cols], dst=buffers[step.out][:rows, :cols])
-    return cv2.convertScaleAbs(buffers[line.plan[-1].out][:height, :width], alpha=1.0 / cv2.countNonZero(line.taps))
+    for step in line.plan.steps:
+        row0, row1 = step.low[0], padded_shape[0] - step.high[0]
+        col0, col1 = step.low[1], padded_shape[1] - step.high[1]
+        b_row, b_col = step.b_at
+        cv2.add(buffers[step.a][row0:row1, col0:col1],
+                buffers[step.b][row0 + b_row:row1 + b_row, col0 + b_col:col1 + b_col],
+                dst=buffers[step.out][row0:row1, col0:col1])
+    first_row, first_col = line.plan.first
+    total = buffers[line.plan.steps[-1].out][first_row:first_row + height, first_col:first_col + width]
+    return cv2.convertScaleAbs(total, alpha=1.0 / cv2.countNonZero(line.taps))
 
 
 @dataclass(frozen=True)
