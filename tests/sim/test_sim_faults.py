@@ -270,6 +270,14 @@ def test_a_blurred_bright_pixel_is_the_kernel_footprint_mirrored(length_px, angl
     assert np.array_equal(blur.apply(image), expected)
 
 
+def test_an_oblique_blur_of_a_colour_image_blurs_each_channel_as_filtering_with_its_kernel():
+    blur = F.Blur(ALWAYS, length_px=17, angle_deg=-20.0)
+    image = np.random.default_rng(2).integers(0, 256, (40, 50, 3), dtype=np.uint8)
+    expected = cv2.filter2D(image, -1, blur.kernel(), borderType=cv2.BORDER_REPLICATE)
+    result = blur.apply(image)
+    assert result.shape == image.shape and np.max(np.abs(result.astype(int) - expected)) <= 1
+
+
 def test_an_oblique_blur_gives_the_same_image_every_time_and_leaves_its_input_alone():
     blur = F.Blur(ALWAYS, length_px=21, angle_deg=33.0)
     image = np.random.default_rng(1).integers(0, 256, (96, 128), dtype=np.uint8)
