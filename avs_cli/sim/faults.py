@@ -125,10 +125,12 @@ class Blur:
           additions of whole uint16 images (exact), then one scaling by 1/taps rounded to
           uint8; the image is bordered (replicated) once.
 
-        Why: filter2D over the bounding box switches to its DFT from 11 x 11 (15 px at any
-        oblique angle), 3.6 ms when measured quiet and 7-7.5 ms with the machine at load
-        2.9-3.4, where the sums took 0.31-0.69 ms (15-31 px) and filter2D below the DFT
-        0.31-0.52 ms (7-11 px); see the benchmark for the table.
+        Why: :func:`cv2.filter2D` turns to its DFT for kernels from about 11 x 11 up (the
+        whole kernel from 15 px; its bounding box from ~21 px at oblique angles), 3.4-4.2 ms.
+        Measured at load ~1.1 on two cores: the sums 0.39-0.55 ms for 11-31 px (~0.03 ms an
+        addition, plus ~0.15 ms to border and widen the image and to scale the sum), filter2D
+        below its DFT 0.21-0.54 ms (7-11 px), the box 0.32-0.46 ms. That is still above the
+        ~0.35 ms budget (10 % of the 3.8 ms tick) from 11 px, by up to ~0.2 ms.
 
         Every way equals filtering with the kernel up to the rounding of a sum that falls on a
         half (1 grey level at most).
@@ -247,7 +249,9 @@ def _sum_plan(taps: np.ndarray) -> _SumPlan:
     choose(whole)
     emit(whole)
     last_use = {n: i for i, (a, b, *_) in enumerate(sums) for n in (a, b)}
-    buffer_of, free, steps = {0: 0}, [], []
+    buffer_of: dict[int, int] = {0: 0}
+    free: list[int] = []
+    steps: list[_Add] = []
     for i, (a, b, b_at, low, high) in enumerate(sums):
         if last_use[a] == i and a != b:
             out = buffer_of[a]  # same pixel read and written: safe in place
