@@ -3,8 +3,17 @@
 import pytest
 
 from avs_cli.experiment.claims import overall_verdict
-from avs_cli.experiment.study_findings import (SAME, Stat, claim_cases, claim_summary, find, findings_json,
-                                               findings_section, reading, stat)
+from avs_cli.experiment.study_findings import (
+    SAME,
+    Stat,
+    claim_cases,
+    claim_summary,
+    find,
+    findings_json,
+    findings_section,
+    reading,
+    stat,
+)
 
 
 def group(label, peaks, completed=True, **extra):
