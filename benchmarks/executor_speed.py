@@ -1,6 +1,6 @@
 """Executor speed and memory: many short closed-loop runs through the one seam.
 
-    python benchmarks/executor_speed.py [--repeats 3] [--parts abc] [--tiny-runs 200]
+    python benchmarks/executor_speed.py [--repeats 3] [--parts abcd] [--tiny-runs 200]
 
 (a) 8 short runs (128x128, ``--seconds`` simulated each, figures on) through LocalExecutor
     with jobs=2 against jobs=1: wall time of the whole map, executor start included.
@@ -9,6 +9,11 @@
 (c) ``--tiny-runs`` tiny runs (64x64, 2 s simulated, keep_log=False, figures=False) through
     LocalExecutor(2): the client's resident memory after the first outcome and after the
     last (peak by ``resource.getrusage``, current by psutil when installed): it must stay flat.
+(d) the same ``--tiny-runs`` runs on a Dask LocalCluster(2) against LocalExecutor(2), cluster
+    start included: what Dask costs per run on a sweep, beside its fixed start.
+
+(a) and (b) also print the client's own CPU seconds (a busy client would take a core from the
+workers).
 
 Wall times are medians of ``--repeats`` runs (the range in brackets). This is a benchmark, not
 a test: nothing here asserts.
@@ -51,6 +56,11 @@ def short_batch(seconds: float) -> list[RunSpec]:
     return [spec(f"K_a0={g}", 128, seconds, f"controller.K_a[0]={g}", f"controller.K_a[1]={g}") for g in gains]
 
 
+def client_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def timed_map(make, specs: list[RunSpec]) -> tuple[float, float, list]:
     """(wall s of start + map, wall s of the start alone, outcomes)."""
     with tempfile.TemporaryDirectory(prefix="avs-bench-") as tmp:
@@ -81,12 +91,14 @@ def part_ab(repeats: int, seconds: float, parts: str) -> dict:
     chosen = (["local1"] if "a" in parts else []) + ["local2"] + (["dask2"] if "b" in parts else [])
     for r in range(repeats):
         for name in chosen:  # interleaved, so a change in the machine's load hits every variant alike
+            cpu0 = client_cpu_s()
             wall, start, outcomes = timed_map(makers[name], specs)
+            cpu = client_cpu_s() - cpu0
             walls[name].append(wall)
             starts[name].append(start)
             if name == "local1":
                 run_s += [o.wall_s for o in outcomes]
-            print(f"repeat {r + 1}: {name}: {wall:.1f} s (start {start:.1f} s)", flush=True)
+            print(f"repeat {r + 1}: {name}: {wall:.1f} s (start {start:.1f} s; client CPU {cpu:.2f} s)", flush=True)
     out = {"runs": len(specs), "simulated_s_each": seconds, "walls_s": walls, "starts_s": starts}
     if run_s:
         out["run_work_s_median"] = statistics.median(run_s)
@@ -120,10 +132,25 @@ def part_c(n: int) -> dict:
     return {"runs": n, "wall_s": wall, "samples": samples}
 
 
+def part_d(n: int, repeats: int) -> dict:
+    specs = [spec(f"tiny-{i:04d}", 64, 2.0, f"seed={i}", figures=False, keep_log=False) for i in range(n)]
+    walls: dict[str, list[float]] = {"local2": [], "dask2": []}
+    starts: list[float] = []
+    makers = {"local2": lambda: LocalExecutor(2), "dask2": lambda: DaskExecutor(n_workers=2)}
+    for r in range(repeats):
+        for name, make in makers.items():
+            wall, start, _ = timed_map(make, specs)
+            walls[name].append(wall)
+            if name == "dask2":
+                starts.append(start)
+            print(f"repeat {r + 1}: {n} tiny runs, {name}: {wall:.1f} s (start {start:.1f} s)", flush=True)
+    return {"runs": n, "walls_s": walls, "dask_starts_s": starts}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--parts", default="abc", help="which parts to run: a, b and/or c")
+    parser.add_argument("--parts", default="abc", help="which parts to run: a, b, c and/or d")
     parser.add_argument("--seconds", type=float, default=12.0, help="simulated seconds of each run in (a) and (b)")
     parser.add_argument("--tiny-runs", type=int, default=200)
     parser.add_argument("--json", type=Path, help="write the figures here too")
@@ -143,6 +170,12 @@ def main() -> None:
             print(f"  (b) dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}")
     if "c" in args.parts:
         result["c"] = part_c(args.tiny_runs)
+    if "d" in args.parts:
+        result["d"] = d = part_d(args.tiny_runs, args.repeats)
+        w = d["walls_s"]
+        print(f"\n{args.tiny_runs} tiny runs (64x64, 2 s): local2 {median_range(w['local2'])}, "
+              f"dask2 {median_range(w['dask2'])} (start {median_range(d['dask_starts_s'])}); "
+              f"dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}")
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
 

@@ -56,7 +56,8 @@ def batch_command(
     no_figures: Annotated[bool, typer.Option(
         "--no-figures", help="No per-run figures and no sweep figures.")] = False,
     no_logs: Annotated[bool, typer.Option(
-        "--no-logs", help="Delete each run's log once its summary is made (big sweeps).")] = False,
+        "--no-logs", help="Write no run logs (big sweeps; the summaries, made from each run's trace, "
+             "are the same, and a run saves ~0.5 ms per tick, ~3 ms with camera noise).")] = False,
     exclude: Annotated[list[str] | None, typer.Option(
         "--exclude", "-x", metavar="PATTERN",
         help="Leave out files whose path matches this glob (e.g. 'scenarios/study/*'), or a folder; "
