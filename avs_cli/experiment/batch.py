@@ -135,7 +135,7 @@ def row_of(run: PlannedRun, target: Target, outcome: RunOutcome, out_dir: Path) 
         "metrics": {m: _finite(expect.metric_value(summary, m, keys)) for m in KEY_METRICS},
         # what the target's aggregate expectations read, kept so that aggregating needs no re-reading
         "aggregate_inputs": {e.metric: _finite(expect.metric_value(summary, e.metric, keys))
-                             for e in target.aggregates},
+                             for e in target.aggregates.get(run.group, ())},
         "expectations": records,
         "expectations_pass": expect.all_pass(records),
         "run_dir": None if run_dir is None else str(run_dir.relative_to(out_dir)),
@@ -173,7 +173,7 @@ def aggregates(plan: Plan, rows: Sequence[dict]) -> list[dict]:
             records = [dict(expect.judge(e, expect.aggregate([r.get("aggregate_inputs", {}).get(e.metric)
                                                               for r in members], e.aggregate or "mean")),
                             runs=len(members))
-                       for e in target.aggregates]
+                       for e in target.aggregates.get(g, ())]
             first = next(run for run in target.runs if run.group == g)
             out.append({
                 "target": target.name,

@@ -257,7 +257,17 @@ def expectation_lines(the_plan: Any, index: dict, batch_dir: Path) -> str:
     rows = {r["run_id"]: r for r in index["rows"]}
     held = total = 0
     failing: list[str] = []
+
+    def count(rec: dict, where: str) -> None:
+        nonlocal held, total
+        total += 1
+        held += bool(rec["pass"])
+        if not rec["pass"]:
+            failing.append(f"`{rec['expect']}` ({where}: {rec['value']})")
+
     for target in the_plan.targets:
+        by_group: dict[str, list[dict | None]] = {}
+        labels: dict[str, str] = {}
         for run in target.runs:
             row = rows.get(run.run_id)
             summary = None
@@ -266,11 +276,13 @@ def expectation_lines(the_plan: Any, index: dict, batch_dir: Path) -> str:
                 if p.is_file():
                     summary = json.loads(p.read_text())
                     summary["verdict"] = row.get("verdict")
+            by_group.setdefault(run.group, []).append(summary)
+            labels[run.group] = run.label or run.base
             for rec in expect.evaluate(run.expectations, summary, target.keys[run.group]):
-                total += 1
-                held += bool(rec["pass"])
-                if not rec["pass"]:
-                    failing.append(f"`{rec['expect']}` ({run.label or run.base}, seed {run.seed}: {rec['value']})")
+                count(rec, f"{run.label or run.base}, seed {run.seed}")
+        for group, summaries in by_group.items():  # aggregates over each parameter set's seeds
+            for rec in expect.evaluate_aggregates(target.aggregates.get(group, ()), summaries, target.keys[group]):
+                count(rec, f"{labels[group]}, {len(summaries)} seeds")
     if not total:
         return ""
     text = f"Expectations of the sweep file, judged on these runs: **{held} of {total} hold**."

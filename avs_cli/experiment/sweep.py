@@ -8,6 +8,8 @@ A sweep file is a YAML mapping with a ``sweep:`` name::
     set: {duration_s: 20}                      # overrides for every run (or a list of K=V)
     variants:                                  # labelled override sets (like avs compare --gains)
       - {label: eq5, set: {controller.law: eq5}}
+      - {label: eq14, set: {controller.law: eq14},
+         expect: ["mean(all.peak_point_error_px) < 9 px"]}   # this variant's own, as the sweep's
     grid:                                      # the product over --set paths
       controller.K_a[0]: [0.01, 0.03]          # (block style: YAML's {...} does not allow [ ] in keys)
     zip:                                       # paired lists, one run per position
@@ -20,7 +22,10 @@ A sweep file is a YAML mapping with a ``sweep:`` name::
 
 Runs are the product base × variants × grid × zip × seeds, in that order (the order is the
 run index, so run ids are stable while the file is). A *parameter set* is one run without its
-seed: aggregate expectations (``mean(...)``, ``max(...)``, ...) are judged over its seeds.
+seed: aggregate expectations (``mean(...)``, ``max(...)``, ...) are judged over its seeds. A
+variant's own ``expect:`` lines (per run and aggregates) apply to its parameter sets only, beside
+the sweep's (a variant's ``set: {expect: [...]}`` replaces the scenario's block instead, and
+takes no aggregates).
 
 A folder target means every ``*.yaml`` under it: a mapping with ``sweep:`` is a sweep, one with
 ``controller:`` a scenario (one run, its own ``expect:``); anything else (gain files, notes) is
@@ -77,7 +82,8 @@ class Target:
     name: str
     kind: str                      # "sweep" | "scenario"
     runs: tuple[PlannedRun, ...]
-    aggregates: tuple[expect.Expectation, ...] = ()
+    #: parameter set (group) → its aggregate expectations (the sweep's and its variant's)
+    aggregates: dict[str, tuple[expect.Expectation, ...]] = field(default_factory=dict)
     swept: tuple[str, ...] = ()    # grid/zip keys, for the figures
     keys: dict[str, expect.PhaseKeys] = field(default_factory=dict)  # group → phase keys
 
@@ -144,17 +150,22 @@ def _slug(text: str) -> str:
     return _SAFE.sub("_", text).strip("_")[:80]
 
 
-def _variants(raw: Any, where: str) -> list[tuple[str, list[str]]]:
+def _variants(raw: Any, where: str) -> list[tuple[str, list[str], list[str]]]:
+    """(label, assignments, expect lines) per variant."""
     if raw is None:
-        return [("", [])]
+        return [("", [], [])]
     if not isinstance(raw, list) or not raw:
         raise ScenarioError(f"{where}: a list of {{label: ..., set: {{...}}}}")
     out = []
     for i, v in enumerate(raw):
-        if not isinstance(v, dict) or "label" not in v or set(v) - {"label", "set"}:
-            raise ScenarioError(f"{where}[{i}]: each variant is {{label: TEXT, set: {{key.path: value}}}}")
-        out.append((str(v["label"]), _as_assignments(v.get("set"), f"{where}[{i}].set")))
-    labels = [label for label, _ in out]
+        if not isinstance(v, dict) or "label" not in v or set(v) - {"label", "set", "expect"}:
+            raise ScenarioError(f"{where}[{i}]: each variant is {{label: TEXT, set: {{key.path: value}}, "
+                                "expect: [lines] (optional)}")
+        lines = v.get("expect") or []
+        if not isinstance(lines, list) or not all(isinstance(x, str) for x in lines):
+            raise ScenarioError(f"{where}[{i}].expect: a list of expectation lines")
+        out.append((str(v["label"]), _as_assignments(v.get("set"), f"{where}[{i}].set"), lines))
+    labels = [label for label, _, _ in out]
     if len(set(labels)) != len(labels):
         raise ScenarioError(f"{where}: variant labels must be unique, got {labels}")
     return out
@@ -220,25 +231,25 @@ def load_sweep(path: Path, start_index: int = 0) -> Target:
         raise ScenarioError(f"{where}: expands to {total} runs; the limit is {MAX_RUNS}")
     runs: list[PlannedRun] = []
     keys: dict[str, expect.PhaseKeys] = {}
-    aggregates: list[expect.Expectation] = []
+    aggregates: dict[str, tuple[expect.Expectation, ...]] = {}
     index = start_index
     for b in bases:
         base_path = (path.parent / b)
         base_raw = load_raw(base_path)
-        for (vlabel, vset), combo, row in itertools.product(variants, grid_combos, zip_rows):
+        for (vlabel, vset, vexpect), combo, row in itertools.product(variants, grid_combos, zip_rows):
             params = tuple((k, v) for (k, _), v in zip(grid, combo)) + tuple((k, v) for (k, _), v in zip(zipped, row))
             assignments = [*common, *vset] + [f"{k}={json.dumps(v)}" for k, v in params]
             label = " ".join(p for p in [vlabel] + [f"{_short(k)}={json.dumps(v)}" for k, v in params] if p)
             group = f"{name}/{Path(b).stem}" + (f" [{label}]" if label else "")
             for seed in seeds or [None]:
                 run, k, aggs = _plan_run(index, base_path, base_raw, assignments, seed, label, where, group,
-                                         params, extra, allow_aggregates=True)
+                                         params, [*extra, *vexpect], allow_aggregates=True)
                 runs.append(run)
                 keys[group] = k
-                aggregates = aggs
+                aggregates[group] = tuple(aggs)
                 index += 1
     swept = tuple(k for k, _ in grid) + tuple(k for k, _ in zipped)
-    return Target(path=path, name=name, kind="sweep", runs=tuple(runs), aggregates=tuple(aggregates),
+    return Target(path=path, name=name, kind="sweep", runs=tuple(runs), aggregates=aggregates,
                   swept=swept, keys=keys)
 
 

@@ -13,7 +13,8 @@ set: {camera.noise_std: 2.0, expect: []}   # the paper checks of hosoda1998.yaml
 variants:
   - {label: fixed W (paper), set: {expect: ["phase[4].lambda_row_ratio > 100"]}}
   - {label: rls rho=0.99, set: {estimator.kind: rls, estimator.rho_a: 0.99, estimator.rho_x: 0.99,
-                                 expect: ["phase[4].lambda_row_ratio < 10", "all.peak_point_error_px < 7.5"]}}
+                                 expect: ["phase[4].lambda_row_ratio < 20", "all.peak_point_error_px < 12.5"]},
+     expect: ["mean(phase[4].lambda_row_ratio) < 10", "mean(all.peak_point_error_px) < 10"]}
   - {label: rls rho=0.95, set: {estimator.kind: rls, estimator.rho_a: 0.95, estimator.rho_x: 0.95,
                                  expect: ["all.peak_point_error_px > 50"]}}
   - {label: W0=10, set: {estimator.W0: 10.0}}

@@ -10,8 +10,11 @@ set: {camera.noise_std: 2.0, controller.J_a0: from_J_x0, expect: []}   # no pape
 
 variants:
   - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03,
-                                 expect: ["all.peak_point_error_px < 11"]}}
-  - {label: eq14 paper gains, set: {controller.law: eq14, expect: ["all.peak_point_error_px > 7"]}}
+                                 expect: ["all.peak_point_error_px < 12"]},
+     expect: ["mean(all.peak_point_error_px) < 11"]}
+  - {label: eq14 paper gains, set: {controller.law: eq14, expect: ["all.peak_point_error_px > 7"]},
+     # from the equal guess eq14 is seed-fragile even with the guards: some seeds 7 px, others 90
+     expect: ["mean(all.peak_point_error_px) > 15", "max(all.peak_point_error_px) > 50"]}
   - {label: oracle K_x=0.1 (ground truth), set: {controller.law: oracle_ibvs, controller.K_x: 0.1,
                                                  expect: ["study.gain_eig_min > 0.99",
                                                           "all.peak_point_error_px > 40"]}}

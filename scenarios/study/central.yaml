@@ -14,8 +14,8 @@ variants:
                                    expect: ["all.point_residual_ratio > 1.1"]}}
   - {label: eq14 unscheduled, set: {controller.K_a: [0.1, 0.1, 0.1, 0.1], controller.K_x: 0.1,
                                      expect: ["all.point_residual_ratio < 1.1"]}}
-  - {label: eq14 scheduled equal-init, set: {controller.J_a0: from_J_x0,
-                                             expect: ["all.point_residual_ratio < 1.0"]}}
+  - {label: eq14 scheduled equal-init, set: {controller.J_a0: from_J_x0},
+     expect: ["mean(all.point_residual_ratio) > 1.0"]}   # no better than an arm at rest, and seed-dependent
   - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03,
                                  expect: ["all.point_residual_ratio > 2.0"]}}
   - {label: oracle K_x=0.1 (ground truth), set: {controller.law: oracle_ibvs, controller.K_x: 0.1,

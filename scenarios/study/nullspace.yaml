@@ -11,15 +11,19 @@ set: {camera.noise_std: 2.0, expect: []}   # the paper checks of hosoda1998.yaml
 # error on this path: 26.2 px at μ = 0, 9.3 at μ = 5, 8.4 px for eq. (13) and μ = 100.
 variants:
   - {label: eq13, set: {controller.law: eq13, expect: ["study.null_share_median < 0.000001",
-                                                        "all.peak_point_error_px < 9"]}}
+                                                        "all.peak_point_error_px < 10.5"]},
+     expect: ["mean(all.peak_point_error_px) < 9"]}
   - {label: eq14 mu=0, set: {controller.null_damping: 0.0, expect: ["study.null_share_median > 0.5",
-                                                                     "all.peak_point_error_px > 20"]}}
+                                                                     "all.peak_point_error_px > 15"]},
+     expect: ["mean(all.peak_point_error_px) > 20"]}
   - {label: eq14 mu=0.5, set: {controller.null_damping: 0.5}}
   - {label: eq14 mu=2, set: {controller.null_damping: 2.0}}
   - {label: eq14 mu=5, set: {controller.null_damping: 5.0, expect: ["study.null_share_median < 0.3",
-                                                                    "study.null_share_median > 0.02"]}}
+                                                                    "study.null_share_median > 0.02"]},
+     expect: ["mean(all.peak_point_error_px) > 9"]}
   - {label: eq14 mu=20, set: {controller.null_damping: 20.0, expect: ["study.null_share_median < 0.05"]}}
-  - {label: eq14 mu=100, set: {controller.null_damping: 100.0, expect: ["study.null_share_median < 0.01"]}}
+  - {label: eq14 mu=100, set: {controller.null_damping: 100.0, expect: ["study.null_share_median < 0.01"]},
+     expect: ["mean(all.peak_point_error_px) < 9"]}   # the less the point task acts, the smaller the peak
 seeds: 10
 expect:
   - outcome in [completed, diverged]

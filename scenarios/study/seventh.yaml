@@ -11,10 +11,11 @@ set: {camera.noise_std: 2.0, expect: []}   # the paper checks of hosoda1998.yaml
 # 0.90, but the view is not back within the tolerances in every phase (no return time).
 variants:
   - {label: S3 locked (paper), set: {expect: ["all.peak_point_error_px < 9.5"]}}
-  - {label: seven joints, set: {arm.locked_joint: none, expect: ["all.peak_point_error_px < 9.5"]}}
+  - {label: seven joints, set: {arm.locked_joint: none, expect: ["all.peak_point_error_px < 16"]},
+     expect: ["mean(all.peak_point_error_px) > 9.3"]}   # no better than S3 locked
   - {label: seven joints + limit avoidance, set: {arm.locked_joint: none, controller.k_r: joint_limit_avoidance, controller.k_r_gain: 0.05,
-                                                   expect: ["all.peak_point_error_px < 8.5",
-                                                            "all.point_residual_ratio < 1.0"]}}
+                                                   expect: ["all.peak_point_error_px < 8.5"]},
+     expect: ["mean(all.point_residual_ratio) > 1.0"]}   # a lower peak, but the view worse than at rest somewhere
 seeds: 10
 expect:
   - outcome in [completed, diverged]

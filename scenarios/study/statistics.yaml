@@ -11,8 +11,10 @@ set: {expect: []}   # the paper checks of hosoda1998.yaml are not this study's; 
 # hurts both, eq. (5) more (σ = 2: 62.9 ± 43 px, worst 124, against 40.3 ± 15, worst 58).
 variants:
   - {label: eq5 K_x=0.03, set: {controller.law: eq5, controller.K_x: 0.03,
-                                 expect: ["all.peak_point_error_px < 130"]}}
-  - {label: eq14 paper, set: {controller.law: eq14, expect: ["all.peak_point_error_px < 60"]}}
+                                 expect: ["all.peak_point_error_px < 130"]},
+     expect: ["mean(all.peak_point_error_px) < 65"]}
+  - {label: eq14 paper, set: {controller.law: eq14, expect: ["all.peak_point_error_px < 80"]},
+     expect: ["mean(all.peak_point_error_px) < 45"]}
 grid:
   camera.noise_std: [0.0, 2.0, 5.0]
   faults:

@@ -216,3 +216,25 @@ def test_junit_never_replaces_a_file_avs_did_not_write(tmp_path):
     result = runner.invoke(app, ["batch", str(scenario), "--out", str(tmp_path / "out"), "--junit", str(theirs)])
     assert "is not a JUnit file avs batch wrote" in one_line_error(result)
     assert theirs.read_text() == "<testsuites name='someone else'/>" and not (tmp_path / "out").exists()
+
+
+def test_a_variants_aggregate_expectation_is_judged_on_its_own_seeds_only(tmp_path):
+    (tmp_path / "quick.yaml").write_text(QUICK)
+    sweep = tmp_path / "variants.yaml"
+    sweep.write_text(textwrap.dedent("""\
+        sweep: variants
+        base: quick.yaml
+        set: {duration_s: 0.6, target.motions: [], expect: []}
+        variants:
+          - {label: held, expect: ["mean(all.peak_point_error_px) < 50 px"]}
+          - {label: strict, expect: ["max(all.peak_point_error_px) > 1000 px"]}
+        seeds: 1
+        """))
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["batch", str(sweep), "--out", str(out), "--jobs", "1", "--no-logs", "--no-figures",
+                                 "--junit", str(tmp_path / "junit.xml")])
+    assert result.exit_code == 1, result.output  # the strict variant's aggregate fails
+    aggs = {a["label"]: a["expectations"] for a in _index(out)["aggregates"]}
+    assert [(e["expect"], e["pass"]) for e in aggs["held"]] == [("mean(all.peak_point_error_px) < 50 px", True)]
+    assert [(e["expect"], e["pass"]) for e in aggs["strict"]] == [("max(all.peak_point_error_px) > 1000 px", False)]
+    assert len(ET.parse(tmp_path / "junit.xml").getroot().findall(".//failure")) == 1

@@ -56,7 +56,41 @@ def test_a_sweeps_expectations_join_the_scenarios_own(tmp_path):
     target = load_sweep(path)
     texts = [e.text for e in target.runs[0].expectations]
     assert "all.back == true" in texts and "all.tracker_losses == 0" in texts  # the scenario's, then the sweep's
-    assert [e.text for e in target.aggregates] == ["max(all.peak_point_error_px) < 20 px"]
+    assert {g: [e.text for e in aggs] for g, aggs in target.aggregates.items()} == {
+        target.runs[0].group: ["max(all.peak_point_error_px) < 20 px"]}
+
+
+def test_a_variants_own_expectations_apply_to_its_parameter_sets_only(tmp_path):
+    path = _sweep(tmp_path, """        variants:
+          - {label: a, set: {controller.law: eq14}, expect: ["mean(all.peak_point_error_px) < 9 px", "all.back == true"]}
+          - {label: b, set: {controller.law: eq13}}
+        grid:
+          controller.rate_limit: [0.2, 0.3]
+        seeds: 2
+        expect:
+          - max(all.peak_point_error_px) < 20 px
+        """)
+    target = load_sweep(path)
+    aggs = {g: [e.text for e in a] for g, a in target.aggregates.items()}
+    assert len(aggs) == 4
+    for run in target.runs:
+        texts = [e.text for e in run.expectations]
+        if run.label.startswith("a "):
+            assert aggs[run.group] == ["max(all.peak_point_error_px) < 20 px", "mean(all.peak_point_error_px) < 9 px"]
+            assert texts.count("all.back == true") == 2  # the scenario's and the variant's
+        else:
+            assert aggs[run.group] == ["max(all.peak_point_error_px) < 20 px"]
+            assert texts.count("all.back == true") == 1
+
+
+@pytest.mark.parametrize("variant, match", [
+    ('{label: a, expect: "mean(all.nope) < 1"}', "a list of expectation lines"),
+    ('{label: a, expect: ["mean(all.nope) < 1"]}', "nope"),
+    ('{label: a, sets: {}}', "each variant is"),
+])
+def test_a_bad_variant_expectation_is_refused_before_any_run(tmp_path, variant, match):
+    with pytest.raises(ScenarioError, match=match):
+        load_sweep(_sweep(tmp_path, f"variants:\n  - {variant}\n"))
 
 
 @pytest.mark.parametrize("body, match", [
