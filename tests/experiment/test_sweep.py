@@ -62,7 +62,8 @@ def test_a_sweeps_expectations_join_the_scenarios_own(tmp_path):
 
 def test_a_variants_own_expectations_apply_to_its_parameter_sets_only(tmp_path):
     path = _sweep(tmp_path, """        variants:
-          - {label: a, set: {controller.law: eq14}, expect: ["mean(all.peak_point_error_px) < 9 px", "all.back == true"]}
+          - {label: a, set: {controller.law: eq14},
+             expect: ["mean(all.peak_point_error_px) < 9 px", "all.back == true"]}
           - {label: b, set: {controller.law: eq13}}
         grid:
           controller.rate_limit: [0.2, 0.3]
