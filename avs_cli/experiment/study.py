@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from avs_cli.errors import ScenarioError
+from avs_cli.errors import OutputError, ScenarioError
 from avs_cli.experiment.study_findings import findings_json, findings_section, metric_value
 from avs_cli.experiment.study_metrics import RETURN_FRACTION
 from avs_cli.logio.safe_io import write_atomic
@@ -353,7 +353,9 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
             if executor is None:
                 raise ScenarioError("avs study needs an executor to run the sweeps (or --reuse)")
             if runs.exists():
-                shutil.rmtree(runs)
+                if not any((runs / name).exists() for name in ("index.json", "runs.jsonl")):
+                    raise OutputError(f"{runs} exists and is not an avs batch folder; not replacing it")
+                shutil.rmtree(runs)  # the section's previous batch, which avs study wrote
             run_batch(the_plan, runs, executor, command=command, figures=False, keep_logs=False,
                       on_finish=on_finish)
         index = json.loads((runs / "index.json").read_text())

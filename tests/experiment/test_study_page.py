@@ -88,3 +88,17 @@ def test_avs_study_check_needs_a_committed_page_and_the_whole_study(tmp_path):
     for extra in (["--reuse"], ["--only", "central"]):
         result = CliRunner().invoke(app, ["study", "--check", *extra, "--out", str(tmp_path / "o")])
         assert "--check runs the whole study afresh" in one_line_error(result)
+
+
+def test_avs_study_does_not_replace_a_runs_folder_it_did_not_write(tmp_path):
+    sweeps = tmp_path / "sweeps"
+    sweeps.mkdir()
+    _tiny_sweep(sweeps)
+    mine = tmp_path / "study" / "runs" / "central"
+    mine.mkdir(parents=True)
+    (mine / "notes.txt").write_text("my notes")
+    result = CliRunner().invoke(app, ["study", "--sweeps", str(sweeps), "--only", "central", "--jobs", "1",
+                                      "--out", str(tmp_path / "study")])
+    assert "is not an avs batch folder; not replacing it" in one_line_error(result)
+    assert (mine / "notes.txt").read_text() == "my notes"
+    assert (sweeps / "central.yaml").is_file()  # and the input is untouched
