@@ -33,6 +33,8 @@ STUDY_DIR = Path("scenarios/study")
 RUNS_DIR = "runs"
 #: the findings as data, beside the page (the claims page quotes them)
 FINDINGS_JSON = "findings.json"
+#: the adaptation section's second figure: Ĵ against J at each phase's end
+ADAPTATION_FIGURE = "adaptation_time.png"
 #: (sweep file stem, section title, what the section asks)
 SECTIONS = (
     ("central", "1. The central case: tilts, with and without gain scheduling",
@@ -249,6 +251,65 @@ def residual_figure(groups: Sequence[tuple[str, list[dict], list[dict | None]]],
     return True
 
 
+#: (summary field of each phase's end, axis label, y scale) of the adaptation figure's panels
+ADAPTATION_PANELS = (
+    ("J_a_rel_error", "‖Ĵ_a − J_a‖ / ‖J_a‖", "log"),
+    ("lambda_row_ratio", "‖Ĵ_a λ row‖ / ‖J_a λ row‖", "log"),
+    ("gain_eig_end", "min Re eig(J_a Ĵ_a⁺)", "symlog"),
+)
+
+
+def adaptation_figure(groups: Sequence[tuple[str, list[dict], list[dict | None]]], path: Path) -> bool:
+    """How Ĵ approaches J over the run, from the log's truth: per parameter set, at the end of
+    each phase (its ``end_s``), ‖Ĵ_a − J_a‖/‖J_a‖, the λ row's scale and the smallest real part
+    of the effective-gain eigenvalues (1 = the nominal loop, ≤ 0 = a direction that does not
+    converge); mean over seeds, the band ± one std."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    first = next((s for _, _, sums in groups for s in sums if s), None)
+    if first is None:
+        return False
+    ends = [float(p.get("end_s", np.nan)) for p in first.get("phases", [])]
+    order = np.argsort(ends)
+    fig, axes = plt.subplots(1, len(ADAPTATION_PANELS), figsize=(13.0, 3.6))
+    for ax, (field_name, ylabel, scale) in zip(axes, ADAPTATION_PANELS):
+        for label, _, sums in groups:
+            rows = []
+            for s in sums:
+                if not s or len(s.get("phases", [])) != len(ends):
+                    continue
+                vals = []
+                for p in s["phases"]:
+                    v = p.get(field_name)
+                    v = min(v) if isinstance(v, list) and v else v  # gain_eig_end: all of them, sorted
+                    vals.append(float(v) if isinstance(v, (int, float)) else np.nan)
+                rows.append(vals)
+            if not rows:
+                continue
+            arr = np.asarray(rows)[:, order]
+            t = np.asarray(ends)[order]
+            mean, std = np.nanmean(arr, axis=0), np.nanstd(arr, axis=0)
+            (line,) = ax.plot(t, mean, marker="o", ms=3, label=label)
+            ax.fill_between(t, mean - std, mean + std, color=line.get_color(), alpha=0.15, lw=0)
+        ax.set_xlabel("phase end [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_yscale(scale)
+        if field_name == "gain_eig_end":
+            ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        elif field_name == "lambda_row_ratio":
+            ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    axes[0].legend(fontsize=6)
+    fig.suptitle("4. Adaptation: how Ĵ approaches J (the log's truth), at each phase's end; "
+                 "mean over seeds, band ± std", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
 def expectation_lines(the_plan: Any, index: dict, batch_dir: Path) -> str:
     """The sweep file's expectations judged on these runs (the sweep as it is now, so an edited
     expectation is judged without re-running): how many hold, and each that fails."""
@@ -363,6 +424,8 @@ def make_study_page(study_dir: Path, out_dir: Path, executor: Any = None, reduce
         out_dir.mkdir(parents=True, exist_ok=True)
         figure = f"{stem}.png" if residual_figure(groups, title, out_dir / f"{stem}.png") else ""
         extra = phase_table(groups) if stem in ("central", "baselines") else ""
+        if stem == "adaptation" and adaptation_figure(groups, out_dir / ADAPTATION_FIGURE):
+            extra = (f"![4. Adaptation: how Ĵ approaches J]({ADAPTATION_FIGURE})")
         judged = expectation_lines(the_plan, index, runs)
         extra = "\n\n".join(x for x in (judged, extra) if x)
         built.append((title, blurb, section_table(groups), figure, extra))

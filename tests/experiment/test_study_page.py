@@ -102,3 +102,16 @@ def test_avs_study_does_not_replace_a_runs_folder_it_did_not_write(tmp_path):
     assert "is not an avs batch folder; not replacing it" in one_line_error(result)
     assert (mine / "notes.txt").read_text() == "my notes"
     assert (sweeps / "central.yaml").is_file()  # and the input is untouched
+
+
+def test_the_adaptation_figure_plots_j_hat_against_j_at_each_phase_end(tmp_path):
+    from avs_cli.experiment.study import adaptation_figure
+
+    def summary(scale):
+        return {"phases": [{"name": n, "end_s": t, "J_a_rel_error": 0.8 / scale, "lambda_row_ratio": 460.0 / scale,
+                            "gain_eig_end": [0.001 * scale, 1.0]} for n, t in (("rest", 84.0), ("1", 27.0))]}
+
+    groups = [("fixed W", [{}, {}], [summary(1.0), summary(1.1)]), ("rls", [{}], [summary(50.0)])]
+    assert adaptation_figure(groups, tmp_path / "a.png")
+    assert (tmp_path / "a.png").stat().st_size > 20_000
+    assert not adaptation_figure([("none", [{}], [None])], tmp_path / "b.png")
