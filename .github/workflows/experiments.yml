@@ -58,7 +58,7 @@ jobs:
           retention-days: 14
 
   study:
-    # the study's ~400 runs (about 375 paper runs of work: ~25 min on 4 cores, ~50 on 2),
+    # the study's 400 runs (no run logs written: 24.5 min on two cores here, about half on 4),
     # regenerated and compared with the committed results/study/README.md, beside the batch
     runs-on: ubuntu-latest
     timeout-minutes: 180
