@@ -14,6 +14,30 @@ from avs_cli.cli.common import ExecutorOption, JobsOption, SchedulerOption, chec
 COMMAND = "avs claims"
 
 
+def check_study_findings(path: Path) -> None:
+    """The study's findings file that the page quotes, if there is one, is what ``avs study``
+    writes (ScenarioError, one line, before any run starts, if not)."""
+    import json
+
+    from avs_cli.errors import ScenarioError
+
+    if not path.is_file():
+        return
+    problem = None
+    try:
+        data = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as exc:
+        problem = f"not valid JSON ({exc.__class__.__name__})"
+    else:
+        cases = data.get("claim_cases") if isinstance(data, dict) else None
+        if not isinstance(data, dict) or not isinstance(data.get("claim_summary"), str) or not isinstance(
+                cases, list) or not all(isinstance(c, dict) and isinstance(c.get("outcome"), str)
+                                        and isinstance(c.get("sentence"), str) for c in cases):
+            problem = "not the study's findings (claim_summary, claim_cases with outcome and sentence)"
+    if problem:
+        raise ScenarioError(f"{path}: {problem}; regenerate it with `avs study` (or move it away)")
+
+
 @app.command("claims")
 @expected_errors
 def claims_command(
@@ -44,6 +68,9 @@ def claims_command(
             print(f"[{getattr(counts, 'done', '?')}/{getattr(counts, 'total', '?')}] {row['label']}: "
                   f"{row['status']}, {row['verdict']}, {row['wall_s']:.1f} s", flush=True)
 
+    from avs_cli.experiment.claims import STUDY_FINDINGS
+
+    check_study_findings(STUDY_FINDINGS)
     target = out_dir
     if check:
         target = Path("results") / f"claims-check-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"

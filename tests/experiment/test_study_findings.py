@@ -76,3 +76,26 @@ def test_the_claims_page_verdict_joins_the_sweeps_with_the_studys_cases():
     assert overall_verdict("not supported", none) == "not supported"
     assert overall_verdict("not supported", mixed) == "partly supported"
     assert overall_verdict("partly supported", better) == "partly supported"
+
+
+@pytest.mark.parametrize(("text", "says"), [
+    ("{not json", "not valid JSON"),
+    ('{"claim_summary": "x", "claim_cases": [{"outcome": 1}]}', "not the study's findings"),
+    ("[]", "not the study's findings"),
+])
+def test_avs_claims_refuses_a_damaged_findings_file_in_one_line(tmp_path, monkeypatch, text, says):
+    from testkit import one_line_error
+    from typer.testing import CliRunner
+
+    from avs_cli.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    findings = tmp_path / "results" / "study" / "findings.json"
+    findings.parent.mkdir(parents=True)
+    findings.write_text(text)
+    result = CliRunner().invoke(app, ["claims", "--reuse"])
+    assert result.exit_code == 2
+    line = one_line_error(result)
+    assert says in line and "regenerate it with `avs study`" in line
+    assert findings.read_text() == text  # the input is untouched
+    assert not (tmp_path / "results" / "claims").exists()
