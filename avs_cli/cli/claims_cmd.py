@@ -76,6 +76,9 @@ def claims_command(
         target = Path("results") / f"claims-check-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     kind = "dask" if scheduler is not None else executor
     if reuse and not check:
+        if not (out_dir / "runs" / "index.json").is_file():
+            raise typer.BadParameter(f"--reuse: {out_dir / 'runs'} holds no runs to rebuild the page from; "
+                                     f"run `{COMMAND}` without --reuse")
         verdict, page = make_claims_page(sweep, target, None, reuse=True, command=COMMAND)
     else:
         with make_executor(kind, jobs, scheduler) as engine:

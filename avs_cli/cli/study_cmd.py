@@ -12,6 +12,8 @@ from avs_cli.cli import app
 from avs_cli.cli.common import ExecutorOption, JobsOption, SchedulerOption, check_page, expected_errors, out
 
 COMMAND = "avs study"
+#: where the whole study's page is published
+PUBLISHED = Path("results/study")
 
 
 @app.command("study")
@@ -55,6 +57,11 @@ def study_command(
 
     kind = "dask" if scheduler is not None else executor
     target = out_dir
+    published = (out_dir / "README.md").is_file() and out_dir.resolve() == PUBLISHED.resolve()
+    if (only or reduced) and not check and published:
+        # the published page is the whole study's: a partial or reduced page does not replace it
+        raise typer.BadParameter(f"{'--only' if only else '--reduced'} makes a page of part of the study; "
+                                 f"{out_dir / 'README.md'} is the whole study's: give --out DIR")
     if check:
         if reuse or only:
             raise typer.BadParameter("--check runs the whole study afresh: leave out --reuse and --only")
@@ -63,6 +70,12 @@ def study_command(
                                      f"make it with `{COMMAND}`")
         target = Path("results") / f"study-check-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     if reuse:
+        from avs_cli.experiment.study import RUNS_DIR
+
+        for stem in only or known:
+            if (study_dir / f"{stem}.yaml").is_file() and not (out_dir / RUNS_DIR / stem / "index.json").is_file():
+                raise typer.BadParameter(f"--reuse: {out_dir / RUNS_DIR / stem} holds no runs of section {stem}; "
+                                         f"run `{COMMAND}` without --reuse (or --only the sections that have runs)")
         page = make_study_page(study_dir, target, None, reduced, reuse=True, command=COMMAND, only=only or ())
     else:
         with make_executor(kind, jobs, scheduler) as engine:

@@ -115,3 +115,22 @@ def test_the_adaptation_figure_plots_j_hat_against_j_at_each_phase_end(tmp_path)
     assert adaptation_figure(groups, tmp_path / "a.png")
     assert (tmp_path / "a.png").stat().st_size > 20_000
     assert not adaptation_figure([("none", [{}], [None])], tmp_path / "b.png")
+
+
+def test_reuse_without_runs_and_a_partial_page_over_the_published_one_are_refused(tmp_path, monkeypatch):
+    sweeps = tmp_path / "sweeps"
+    sweeps.mkdir()
+    _tiny_sweep(sweeps)
+    result = CliRunner().invoke(app, ["study", "--sweeps", str(sweeps), "--only", "central", "--reuse",
+                                      "--out", str(tmp_path / "o")])
+    assert "holds no runs of section central" in one_line_error(result)
+    result = CliRunner().invoke(app, ["claims", "--reuse", "--out", str(tmp_path / "c")])
+    assert "holds no runs to rebuild the page from" in one_line_error(result)
+    monkeypatch.chdir(tmp_path)
+    page = tmp_path / "results" / "study" / "README.md"
+    page.parent.mkdir(parents=True)
+    page.write_text("the whole study")
+    for extra in (["--only", "central"], ["--reduced"]):
+        result = CliRunner().invoke(app, ["study", "--sweeps", str(sweeps), "--reuse", *extra])
+        assert "is the whole study's: give --out DIR" in one_line_error(result)
+    assert page.read_text() == "the whole study"
