@@ -12,6 +12,12 @@
 (d) the same ``--tiny-runs`` runs on a Dask LocalCluster(2) against LocalExecutor(2), cluster
     start included: what Dask costs per run on a sweep, beside its fixed start.
 
+With ``--fresh`` each map of (a) and (b) runs in a new interpreter, as separate ``avs batch``
+commands do: every one starts its workers (and their import of the simulation) from nothing.
+Without it, the maps of one process share the forkserver that workers start from, which has
+the simulation imported after the first map (the case of ``avs study``, many batches in one
+process).
+
 (a) and (b) also print the client's own CPU seconds (a busy client would take a core from the
 workers).
 
@@ -25,6 +31,7 @@ import argparse
 import json
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -81,23 +88,39 @@ def median_range(values: list[float]) -> str:
     return f"{statistics.median(values):.1f} s ({min(values):.1f}-{max(values):.1f})"
 
 
-def part_ab(repeats: int, seconds: float, parts: str) -> dict:
+def fresh_map(name: str, seconds: float) -> tuple[float, float, list[float]]:
+    """:func:`timed_map` of one variant in a new interpreter (``--one``), as one ``avs batch``
+    sees it: no worker, server or import left over from an earlier map in this process."""
+    out = subprocess.run([sys.executable, __file__, "--one", name, "--seconds", str(seconds)],
+                         check=True, capture_output=True, text=True).stdout
+    figures = json.loads(out.strip().splitlines()[-1])
+    return figures["wall_s"], figures["start_s"], figures["run_s"]
+
+
+MAKERS = {"local1": lambda: LocalExecutor(1), "local2": lambda: LocalExecutor(2),
+          "dask2": lambda: DaskExecutor(n_workers=2)}
+
+
+def part_ab(repeats: int, seconds: float, parts: str, fresh: bool = False) -> dict:
     specs = short_batch(seconds)
     walls: dict[str, list[float]] = {"local1": [], "local2": [], "dask2": []}
     starts: dict[str, list[float]] = {"local1": [], "local2": [], "dask2": []}
     run_s: list[float] = []
-    makers = {"local1": lambda: LocalExecutor(1), "local2": lambda: LocalExecutor(2),
-              "dask2": lambda: DaskExecutor(n_workers=2)}
     chosen = (["local1"] if "a" in parts else []) + ["local2"] + (["dask2"] if "b" in parts else [])
     for r in range(repeats):
         for name in chosen:  # interleaved, so a change in the machine's load hits every variant alike
             cpu0 = client_cpu_s()
-            wall, start, outcomes = timed_map(makers[name], specs)
-            cpu = client_cpu_s() - cpu0
+            if fresh:
+                wall, start, runs = fresh_map(name, seconds)
+                cpu = float("nan")  # spent in the child
+            else:
+                wall, start, outcomes = timed_map(MAKERS[name], specs)
+                runs = [o.wall_s for o in outcomes]
+                cpu = client_cpu_s() - cpu0
             walls[name].append(wall)
             starts[name].append(start)
             if name == "local1":
-                run_s += [o.wall_s for o in outcomes]
+                run_s += runs
             print(f"repeat {r + 1}: {name}: {wall:.1f} s (start {start:.1f} s; client CPU {cpu:.2f} s)", flush=True)
     out = {"runs": len(specs), "simulated_s_each": seconds, "walls_s": walls, "starts_s": starts}
     if run_s:
@@ -147,6 +170,12 @@ def part_d(n: int, repeats: int) -> dict:
     return {"runs": n, "walls_s": walls, "dask_starts_s": starts}
 
 
+def paired(numerators: list[float], denominators: list[float]) -> str:
+    """The median of the per-repeat ratios, and their range."""
+    ratios = [n / d for n, d in zip(numerators, denominators, strict=True)]
+    return f"median {statistics.median(ratios):.2f}, {min(ratios):.2f}-{max(ratios):.2f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -154,20 +183,31 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=12.0, help="simulated seconds of each run in (a) and (b)")
     parser.add_argument("--tiny-runs", type=int, default=200)
     parser.add_argument("--json", type=Path, help="write the figures here too")
+    parser.add_argument("--fresh", action="store_true",
+                        help="(a) and (b): each map in a new interpreter, as separate avs batch commands run")
+    parser.add_argument("--one", help=argparse.SUPPRESS)  # the child of --fresh: one map, figures as JSON
     args = parser.parse_args()
+    if args.one:
+        wall, start, outcomes = timed_map(MAKERS[args.one], short_batch(args.seconds))
+        print(json.dumps({"wall_s": wall, "start_s": start, "run_s": [o.wall_s for o in outcomes]}))
+        return
     result: dict = {}
     if "a" in args.parts or "b" in args.parts:
-        result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts)
+        result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts, args.fresh)
         w = ab["walls_s"]
         print(f"\n8 runs of {args.seconds:g} s at 128x128"
               + (f" (one run's work: median {ab['run_work_s_median']:.1f} s)" if "run_work_s_median" in ab else ""))
         for name in ("local1", "local2", "dask2"):
             if w[name]:
                 print(f"  {name}: {median_range(w[name])}; start {median_range(ab['starts_s'][name])}")
+        # the ratio of the medians, and the median of the ratios within each repeat (the
+        # variants of a repeat ran one after the other, so they saw much the same machine)
         if w["local1"]:
-            print(f"  (a) jobs=2 / jobs=1: {statistics.median(w['local2']) / statistics.median(w['local1']):.2f}")
+            print(f"  (a) jobs=2 / jobs=1: {statistics.median(w['local2']) / statistics.median(w['local1']):.2f}"
+                  f" (within a repeat: {paired(w['local2'], w['local1'])})")
         if w["dask2"]:
-            print(f"  (b) dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}")
+            print(f"  (b) dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}"
+                  f" (within a repeat: {paired(w['dask2'], w['local2'])})")
     if "c" in args.parts:
         result["c"] = part_c(args.tiny_runs)
     if "d" in args.parts:

@@ -206,13 +206,43 @@ def start_method() -> str:
     return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
-def _worker_main(conn: Connection) -> None:
+def threads_per_worker(workers: int) -> int:
+    """OpenCV threads for each of ``workers`` processes on this machine: its share of the cores.
+
+    OpenCV runs some filters on every core and its idle threads spin for a while after each
+    parallel operation: two workers with two threads each on two cores take CPU from each
+    other (``benchmarks/executor_speed.py``: 8 runs on ``--jobs 2`` took 9.9 s with OpenCV's
+    default and 8.6 s with one thread each). Per-pixel results do not depend on the count.
+    """
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
+def worker_context(*preload: str) -> Any:
+    """The multiprocessing context workers start from (:func:`start_method`).
+
+    With ``forkserver``, the server imports the simulation (and ``preload``) once, before it
+    forks its first worker: each worker starts with it imported, in milliseconds, where a
+    fresh interpreter takes ~1.3 s to import pybullet, OpenCV and matplotlib, and the workers
+    share those pages. Only the server's first start reads the list.
+    """
+    method = start_method()
+    context = multiprocessing.get_context(method)
+    if method == "forkserver":
+        context.set_forkserver_preload([WORKER_PRELOAD, *preload])
+    return context
+
+
+def _worker_main(conn: Connection, cv_threads: int) -> None:
     """A local worker: import the simulation once, say ready, then run tasks until told to stop."""
     # Ctrl-C is the client's to handle (it kills us): out of the terminal's process group, and
     # ignored should it come anyway
     os.setpgrp()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import cv2
+
     import avs_cli.experiment.run  # noqa: F401 - pay for pybullet, OpenCV, matplotlib before the first run
+
+    cv2.setNumThreads(cv_threads)
 
     conn.send(("ready", os.getpid()))
     while True:
@@ -246,9 +276,10 @@ class _Task:
 class _Worker:
     """One worker process and the client's end of its pipe."""
 
-    def __init__(self, context: Any) -> None:
+    def __init__(self, context: Any, cv_threads: int) -> None:
         self.conn, child = context.Pipe()
-        self.process = context.Process(target=_worker_main, args=(child,), daemon=True, name="avs-worker")
+        self.process = context.Process(target=_worker_main, args=(child, cv_threads), daemon=True,
+                                       name="avs-worker")
         self.process.start()
         child.close()
         self.ready = False
@@ -274,7 +305,7 @@ class LocalExecutor:
         if jobs is not None and jobs < 1:
             raise ExecutorError(f"jobs must be at least 1, got {jobs}")
         self.jobs = jobs or os.cpu_count() or 1
-        self._context = multiprocessing.get_context(start_method())
+        self._context = worker_context()
         self._workers: list[_Worker] = []
         self._generation = 0  # which map() owns the workers: an abandoned one must not kill a later one's
 
@@ -336,7 +367,7 @@ class LocalExecutor:
         generation = self._generation
         self._workers = [w for w in self._workers if w.process.is_alive() and w.task is None]
         while len(self._workers) < min(self.jobs, len(specs)):
-            self._workers.append(_Worker(self._context))
+            self._workers.append(_Worker(self._context, threads_per_worker(self.jobs)))
         start_failures = 0
         finished = False
 
@@ -388,14 +419,14 @@ class LocalExecutor:
                             if start_failures >= _MAX_START_FAILURES:
                                 raise ExecutorError(f"worker processes die before they are ready ({how})")
                         w.kill()
-                        self._workers[i] = _Worker(self._context)
+                        self._workers[i] = _Worker(self._context, threads_per_worker(self.jobs))
                     elif w.task is not None and w.task.limit_s is not None \
                             and time.perf_counter() - w.task.started > w.task.limit_s:
                         outcome = _lost(w.task.spec, "timeout",
                                         f"no result within {w.task.limit_s:g} s: its worker was killed",
                                         time.perf_counter() - w.task.started, w.task.run_dir)
                         w.kill()
-                        self._workers[i] = _Worker(self._context)
+                        self._workers[i] = _Worker(self._context, threads_per_worker(self.jobs))
                     if outcome is not None:
                         ended.append(outcome)
                 hand_out()  # the freed workers start their next runs while the caller handles these
@@ -492,6 +523,10 @@ class DaskExecutor:
             # workers as local workers start (forkserver where there is one: a fork of a server
             # that has imported Dask already, instead of a fresh interpreter importing it again)
             with dask.config.set({**LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-method": start_method()}):
+                # the nannies' workers fork from the one server, with Dask and the simulation
+                # imported: Dask names its own preload on its first use, then leaves it alone
+                distributed.utils.get_mp_context()
+                worker_context("distributed")
                 self._cluster = distributed.LocalCluster(
                     n_workers=self.n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
                     # loopback only (scheduler, workers, nanny); no dashboard: the scheduler's small
@@ -499,7 +534,9 @@ class DaskExecutor:
                     host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                     # pay for pybullet, OpenCV and matplotlib while the cluster starts, as a
                     # local worker does before it says it is ready
-                    preload=[WORKER_PRELOAD], silence_logs=logging.ERROR)
+                    preload=[WORKER_PRELOAD], silence_logs=logging.ERROR,
+                    # each worker's share of the cores for OpenCV (see threads_per_worker)
+                    env={"OPENCV_FOR_THREADS_NUM": str(threads_per_worker(self.n_workers))})
             self._client = distributed.Client(self._cluster)
             return
         try:
@@ -537,16 +574,27 @@ class DaskExecutor:
         pending = deque(specs)
         inflight: dict[Any, tuple[RunSpec, float]] = {}
         finished = False
+
+        def submit() -> list[str]:
+            """Fill the free slots; the run ids started."""
+            slots = self._slots()
+            started = []
+            while pending and len(inflight) < slots:
+                spec = pending.popleft()
+                future = self._client.submit(run_packed, spec, key=f"avs-run-{spec.run_id}-{uuid.uuid4().hex}",
+                                             pure=False)
+                inflight[future] = (spec, time.perf_counter())
+                started.append(spec.run_id)
+            return started
+
+        def report(started: list[str]) -> None:
+            if on_start is not None:
+                for run_id in started:
+                    on_start(run_id)
+
         try:
             while pending or inflight:
-                slots = self._slots()
-                while pending and len(inflight) < slots:
-                    spec = pending.popleft()
-                    future = self._client.submit(run_packed, spec, key=f"avs-run-{spec.run_id}-{uuid.uuid4().hex}",
-                                                 pure=False)
-                    inflight[future] = (spec, time.perf_counter())
-                    if on_start is not None:
-                        on_start(spec.run_id)
+                report(submit())
                 now = time.perf_counter()
                 deadlines = [t + limit for spec, t in inflight.values()
                              if (limit := _limit_s(spec, timeout_s)) is not None]
@@ -555,13 +603,17 @@ class DaskExecutor:
                     done, _ = distributed.wait(list(inflight), timeout=wait_s, return_when="FIRST_COMPLETED")
                 except TimeoutError:
                     done = set()
+                finished_now = [(future, *inflight.pop(future)) for future in list(inflight) if future in done]
+                # the freed workers get their next runs before this client unpacks the finished
+                # ones (a round trip less of idle worker per run); those runs are reported
+                # started after the finished ones are kept (a Ctrl-C there loses nothing)
+                started_now = submit()
+                for future, spec, started in finished_now:
+                    yield self._collect(future, spec, out_root / spec.run_id, started)
+                report(started_now)
                 for future in list(inflight):
                     spec, started = inflight[future]
-                    run_dir = out_root / spec.run_id
-                    if future in done:
-                        del inflight[future]
-                        yield self._collect(future, spec, run_dir, started)
-                    elif (limit := _limit_s(spec, timeout_s)) is not None and time.perf_counter() - started > limit:
+                    if (limit := _limit_s(spec, timeout_s)) is not None and time.perf_counter() - started > limit:
                         del inflight[future]
                         future.cancel()
                         yield _lost(spec, "timeout", f"no result within {limit:g} s: its task was cancelled",

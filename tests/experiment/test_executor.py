@@ -236,3 +236,23 @@ def test_no_module_but_the_executor_starts_processes_for_runs():
             offenders += [f"{path.relative_to(package)} imports {n}" for n in names
                           if any(n == p or n.startswith(p + ".") for p in pools)]
     assert not offenders, "\n".join(offenders)
+
+
+def test_each_worker_gets_its_share_of_the_cores_for_opencv(monkeypatch):
+    from avs_cli.experiment.executor import threads_per_worker
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 8)
+    assert [threads_per_worker(n) for n in (1, 2, 3, 8, 16)] == [8, 4, 2, 1, 1]
+    monkeypatch.setattr(os, "cpu_count", lambda: None)
+    assert threads_per_worker(2) == 1
+
+
+def test_workers_start_from_a_server_that_has_the_simulation_imported():
+    from avs_cli.experiment.executor import WORKER_PRELOAD, start_method, worker_context
+
+    context = worker_context()
+    assert context.get_start_method() == start_method()
+    if start_method() == "forkserver":
+        import multiprocessing.forkserver
+
+        assert WORKER_PRELOAD in multiprocessing.forkserver._forkserver._preload_modules

@@ -161,3 +161,12 @@ def test_a_dask_run_past_its_timeout_is_cancelled_and_reported_timeout(cluster, 
     assert "2 s" in outcomes["endless"].error and outcomes["endless"].run_dir is None
     assert outcomes["quick"].status == "completed"
     assert not (tmp_path / "endless").exists()
+
+
+def test_local_cluster_workers_run_opencv_on_their_share_of_the_cores(cluster):
+    import cv2
+
+    from avs_cli.experiment.executor import threads_per_worker
+
+    threads = cluster._client.run(cv2.getNumThreads)
+    assert sorted(threads.values()) == [threads_per_worker(2)] * 2
