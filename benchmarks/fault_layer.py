@@ -13,7 +13,10 @@ filters on two threads, so their CPU time is more than their wall time. Each inj
 tick before it is timed: what a fault does once per run (a noise fault draws its bank) is
 reported apart, as "first tick". The load average at the start and the end is printed too.
 
-    python benchmarks/fault_layer.py [--ticks N] [--repeats R] [--json FILE]
+With ``--camera-noise STD`` every image also gets the camera's own noise, after the faults, as
+a run adds it ("render alone" then includes it).
+
+    python benchmarks/fault_layer.py [--ticks N] [--repeats R] [--camera-noise STD] [--json FILE]
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from avs_cli.core.monitor import MonitorConfig
 from avs_cli.core.recovery import RecoveryConfig
 from avs_cli.core.step import initial_state, servo_step
 from avs_cli.experiment import build
+from avs_cli.experiment.run import CameraNoise
 from avs_cli.experiment.scenario import load_scenario
 from avs_cli.sim import faults as F
 from avs_cli.sim.world import World
@@ -44,6 +48,9 @@ KINDS = {
     "blur 7 px": F.Blur(ALWAYS, length_px=7),
     "blur 15 px": F.Blur(ALWAYS, length_px=15),
     "blur 7 px at 30 deg": F.Blur(ALWAYS, length_px=7, angle_deg=30.0),
+    "blur 15 px at 30 deg": F.Blur(ALWAYS, length_px=15, angle_deg=30.0),
+    "blur 31 px at 30 deg": F.Blur(ALWAYS, length_px=31, angle_deg=30.0),
+    "blur 31 px at 60 deg": F.Blur(ALWAYS, length_px=31, angle_deg=60.0),
     "drop_frames 5 %": F.DropFrames(ALWAYS, rate=0.05),
     "latency 2 frames": F.Latency(ALWAYS, frames=2),
 }
@@ -63,7 +70,10 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--json")
+    parser.add_argument("--camera-noise", type=float, default=0.0,
+                        help="the scenario's camera.noise_std, added after the faults as a run adds it")
     args = parser.parse_args()
+    sensor = CameraNoise(args.camera_noise, 0).apply if args.camera_noise > 0 else None
     scenario = load_scenario("scenarios/hosoda1998.yaml")
     load_start = os.getloadavg()
     results: dict[str, list[float]] = {}
@@ -71,14 +81,14 @@ def main() -> None:
     first_tick: dict[str, list[float]] = {}
     with World(build.sim_config(scenario)) as world:
         for _ in range(args.repeats):
-            cpu, w = timed(lambda k: world.render(), args.ticks)
+            cpu, w = timed(lambda k: world.render() if sensor is None else sensor(world.render()), args.ticks)
             results.setdefault("render alone", []).append(cpu)
             wall.setdefault("render alone", []).append(w)
             for name, fault in KINDS.items():
                 injector = F.FaultInjector((fault,), 0, scenario.period_s)
                 first_tick.setdefault(name, []).append(
-                    timed(lambda k, inj=injector: inj.observe(k, world, world.render), 1)[1])
-                cpu, w = timed(lambda k, inj=injector: inj.observe(k + 1, world, world.render), args.ticks)
+                    timed(lambda k, inj=injector: inj.observe(k, world, world.render, sensor), 1)[1])
+                cpu, w = timed(lambda k, inj=injector: inj.observe(k + 1, world, world.render, sensor), args.ticks)
                 results.setdefault(name, []).append(cpu)
                 wall.setdefault(name, []).append(w)
         images = [world.render() for _ in range(args.ticks)]

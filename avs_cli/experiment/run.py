@@ -135,10 +135,11 @@ def _observe(world: World, noise: CameraNoise | None) -> np.ndarray:
 def _observe_faulted(
     world: World, noise: CameraNoise | None, injector: FaultInjector | None, k: int
 ) -> tuple[np.ndarray, Injected | None]:
-    """The image of tick k through the fault layer (none: the plain camera, nothing else drawn)."""
+    """The image of tick k through the fault layer (none: the plain camera, nothing else drawn);
+    the camera's noise is added after the scene-side faults (a blur does not smooth it)."""
     if injector is None:
         return _observe(world, noise), None
-    return injector.observe(k, world, lambda: _observe(world, noise))
+    return injector.observe(k, world, world.render, None if noise is None else noise.apply)
 
 
 def _fault_state(injector: FaultInjector | None, injected: Injected | None, t_s: float) -> FaultState | None:

@@ -6,7 +6,8 @@ never inside the servo pipeline, which only sees the consequences. Per tick k, a
 1. a camera bump due by t moves the camera on its mount (for good), then the camera renders;
 2. the scene-side faults, in this order: occlusion (a disc drawn over a marker where the sim
    projects it, or a rectangle), lighting (I' = g·I + o, ramped), motion blur, then pixel
-   noise (gaussian or salt and pepper), as light → optics → sensor;
+   noise (gaussian or salt and pepper), as light → optics → sensor; then the camera's own
+   noise (``camera.noise_std``), which the blur therefore does not smooth;
 3. the transport: the frame goes into a short buffer; latency delivers the one ``frames``
    ticks old; a dropped frame (``mode``) repeats the previously delivered one, or is skipped:
    no image reaches the servo at that tick (:attr:`Injected.frame_skipped`; the driver then
@@ -129,19 +130,113 @@ class Blur:
         whole kernel from 15 px; its bounding box from ~21 px at oblique angles), 3.4-4.2 ms.
         Measured at load ~1.1 on two cores: the sums 0.39-0.55 ms for 11-31 px (~0.03 ms an
         addition, plus ~0.15 ms to border and widen the image and to scale the sum), filter2D
-        below its DFT 0.21-0.54 ms (7-11 px), the box 0.32-0.46 ms. That is still above the
-        ~0.35 ms budget (10 % of the 3.8 ms tick) from 11 px, by up to ~0.2 ms.
+        below its DFT 0.21-0.54 ms (7-11 px), the box 0.32-0.46 ms.
+
+        A flat surround is not filtered (:func:`_surround`): where every pixel within the
+        kernel's reach has one grey level, the result is that level's. When the image's
+        corners agree, the pixels that differ from them are found (one comparison and their
+        bounding box, ~0.03 ms at 512 x 512) and only that box, widened by the kernel's reach
+        twice, is filtered; the rest is filled. A noise-free render of the paper's target,
+        177 x 177 px of 512 x 512, is filtered over a sixth of its pixels. The result is bit
+        for bit that of filtering the whole image (a test); a noisy image costs the corner
+        check only.
 
         Every way equals filtering with the kernel up to the rounding of a sum that falls on a
         half (1 grey level at most).
         """
         line = _line_filter(self.length_px, self.angle_deg)
-        if line.box:
-            ksize = (line.taps.shape[1], line.taps.shape[0])
-            return cv2.boxFilter(image, -1, ksize, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
-        if cv2.countNonZero(line.taps) <= DENSE_MAX_TAPS:
-            return cv2.filter2D(image, -1, line.taps, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
-        return _sum_shifted(image, line)
+        surround = _surround(image, line)
+        if surround is None:
+            return _filter(image, line)
+        (top, bottom, left, right), (inner_top, inner_left, height, width) = surround
+        out = np.full_like(image, _blurred_level(self.length_px, self.angle_deg, int(image[0, 0])))
+        if height and width:
+            crop = _filter(image[top:bottom, left:right], line)
+            out[top + inner_top:top + inner_top + height, left + inner_left:left + inner_left + width] = \
+                crop[inner_top:inner_top + height, inner_left:inner_left + width]
+        return out
+
+
+@functools.lru_cache(maxsize=1024)
+def _blurred_level(length_px: int, angle_deg: float, level: int) -> int:
+    """What the blur makes of a flat ``level``: filtered as any image is (it is ``level``
+    itself unless the scaling rounds otherwise), so that a filled pixel is bit for bit a
+    filtered one."""
+    return int(_filter(np.full((1, 1), level, np.uint8), _line_filter(length_px, angle_deg))[0, 0])
+
+
+#: filter only the pixels near what differs from a flat surround when they are at most this
+#: share of the image (above it, the bounding and filling cost more than they save)
+SURROUND_MAX_SHARE = 0.5
+
+
+_Box = tuple[int, int, int, int]
+
+
+def _surround(image: np.ndarray, line: _LineFilter) -> tuple[_Box, _Box] | None:
+    """Where a blur must filter, if ``image`` (grey) is flat around what it shows: the crop to
+    filter (top, bottom, left, right) and, inside that crop, the part of its result that is
+    exact (top, left, height, width); None to filter the whole image.
+
+    The pixels that differ from the corners' level lie in a box B. Output pixel p reads input
+    p + d for the taps' offsets d in [-a, k - 1 - a] (k the kernel's bounding box, a its
+    anchor, per axis), so it differs from the level only if p lies in B widened by k - 1 - a
+    before and a after: the exact part. Those pixels read B widened by k - 1 on both sides:
+    the crop (clipped to the image, whose border the filter replicates as for the whole
+    image), so that no pixel of the exact part reads past the crop but at the image's border.
+    """
+    if image.ndim != 2:
+        return None
+    level = image[0, 0]
+    if image[0, -1] != level or image[-1, 0] != level or image[-1, -1] != level:
+        return None
+    rows, cols = image.shape
+    found = _differing_box(image, int(level))
+    if found is None:  # one grey level everywhere
+        return (0, 0, 0, 0), (0, 0, 0, 0)
+    x, y, w, h = found
+    (kh, kw), (ax, ay) = line.taps.shape, line.anchor
+    top, bottom = max(0, y - (kh - 1)), min(rows, y + h + kh - 1)
+    left, right = max(0, x - (kw - 1)), min(cols, x + w + kw - 1)
+    if (bottom - top) * (right - left) > SURROUND_MAX_SHARE * rows * cols:
+        return None
+    exact_top, exact_bottom = max(0, y - (kh - 1 - ay)), min(rows, y + h + ay)
+    exact_left, exact_right = max(0, x - (kw - 1 - ax)), min(cols, x + w + ax)
+    return ((top, bottom, left, right),
+            (exact_top - top, exact_left - left, exact_bottom - exact_top, exact_right - exact_left))
+
+
+#: the grey level repeated in the 8 bytes of a uint64
+_BYTES_OF_ONE = 0x0101010101010101
+
+
+def _differing_box(image: np.ndarray, level: int) -> tuple[int, int, int, int] | None:
+    """(x, y, w, h) of a box holding every pixel of ``image`` (grey uint8) other than ``level``,
+    None if there is none. Read 8 pixels at a time as one uint64 where the rows allow (0.03 ms
+    at 512 x 512, where OpenCV's comparison and bounding box take 0.08): the box is then
+    widened to whole words, which only makes it larger."""
+    rows, cols = image.shape
+    if cols % 8 or not image.flags.c_contiguous:
+        x, y, w, h = cv2.boundingRect(cv2.compare(image, level, cv2.CMP_NE))
+        return None if w == 0 else (x, y, w, h)
+    differs = image.view(np.uint64) != np.uint64(level * _BYTES_OF_ONE)
+    in_rows = np.flatnonzero(differs.any(axis=1))
+    if in_rows.size == 0:
+        return None
+    in_words = np.flatnonzero(differs[in_rows[0]:in_rows[-1] + 1].any(axis=0))
+    x0, x1 = 8 * int(in_words[0]), 8 * int(in_words[-1]) + 8
+    return x0, int(in_rows[0]), x1 - x0, int(in_rows[-1]) - int(in_rows[0]) + 1
+
+
+def _filter(image: np.ndarray, line: _LineFilter) -> np.ndarray:
+    """``image`` correlated with ``line.kernel``, borders replicated: the fastest way for its
+    taps (:meth:`Blur.apply`)."""
+    if line.box:
+        ksize = (line.taps.shape[1], line.taps.shape[0])
+        return cv2.boxFilter(image, -1, ksize, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
+    if cv2.countNonZero(line.taps) <= DENSE_MAX_TAPS:
+        return cv2.filter2D(image, -1, line.taps, anchor=line.anchor, borderType=cv2.BORDER_REPLICATE)
+    return _sum_shifted(image, line)
 
 
 class _Add(NamedTuple):
@@ -272,12 +367,16 @@ _WORKSPACE = threading.local()
 
 
 def _buffers(shape: tuple[int, int], count: int) -> list[np.ndarray]:
+    """``count`` uint16 images of ``shape``: views of flat buffers kept for the next call,
+    grown only when a call needs more (a blur of a moving target's crop asks for a new shape
+    every tick)."""
+    size = shape[0] * shape[1]
     held: list[np.ndarray] = getattr(_WORKSPACE, "buffers", [])
-    if not held or held[0].shape != shape:
+    if held and held[0].size < size:
         held = []
-    held.extend(np.empty(shape, np.uint16) for _ in range(count - len(held)))
+    held.extend(np.empty(size, np.uint16) for _ in range(count - len(held)))
     _WORKSPACE.buffers = held
-    return held
+    return [flat[:size].reshape(shape) for flat in held[:count]]
 
 
 def _sum_shifted(image: np.ndarray, line: _LineFilter) -> np.ndarray:
@@ -448,10 +547,12 @@ class FaultInjector:
         self._seed = int(seed)
         self._banks: dict[int, NoiseBank] = {}
 
-    def observe(self, k: int, world: FaultedWorld, render: Callable[[], np.ndarray]) -> tuple[np.ndarray, Injected]:
+    def observe(self, k: int, world: FaultedWorld, render: Callable[[], np.ndarray],
+                sensor: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, Injected]:
         """The image the servo gets at tick k, and what was done to it. ``world`` is the open
-        :class:`~avs_cli.sim.world.World` (bumps, marker projections); ``render`` renders it
-        (with the scenario's own camera noise)."""
+        :class:`~avs_cli.sim.world.World` (bumps, marker projections); ``render`` renders it;
+        ``sensor`` (the scenario's own camera noise) is applied after the scene-side faults,
+        as the sensor sees the light the optics let through, before the transport."""
         t = k * self.period_s
         active: list[str] = []
         level: list[float] = []
@@ -486,6 +587,8 @@ class FaultInjector:
             if not isinstance(f, (DropFrames, Latency)):
                 active.append(f"{f.kind}[{i}]")
                 level.append(strength)
+        if sensor is not None:
+            image = sensor(image)
         image, age, repeated, skipped = self._transport(k, t, image, active, level)
         injected = Injected(k, tuple(active), tuple(level), age, repeated, tuple(sorted(set(occluded))), skipped,
                             bumped)

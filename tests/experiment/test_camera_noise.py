@@ -28,3 +28,21 @@ def test_camera_noise_saturates_and_is_seeded():
     assert np.array_equal(a[0], a[1])  # same seed, same first image
     assert a[0].max() == 255 and a[0].dtype == np.uint8
     assert not np.array_equal(a[0], CameraNoise(5.0, seed=2).apply(white))
+
+
+def test_the_camera_noise_comes_after_a_blur_which_does_not_smooth_it():
+    # the sensor sees what the optics let through: a blurred flat scene keeps the noise's full std
+    from avs_cli.experiment.run import _observe_faulted
+    from avs_cli.sim import faults as F
+
+    class FlatWorld:
+        def render(self):
+            return np.full((96, 128), 128, np.uint8)
+
+    blur = F.Blur(F.Window(0.0, 1e9), length_px=15, angle_deg=30.0)
+    injector = F.FaultInjector((blur,), 0, 0.033)
+    image, injected = _observe_faulted(FlatWorld(), CameraNoise(5.0, seed=3), injector, 0)
+    assert injected.active == ("blur[0]",)
+    values = image.astype(np.float64) - 128.0
+    assert values.std() == pytest.approx(np.sqrt(5.0**2 + 1 / 12), rel=0.05)  # blurred first: ~5/sqrt(15)
+    assert np.array_equal(image, CameraNoise(5.0, seed=3).apply(np.full((96, 128), 128, np.uint8)))

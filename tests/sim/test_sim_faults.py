@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -16,6 +17,7 @@ from avs_cli.sim.world import World
 
 PERIOD_S = 0.033
 ALWAYS = F.Window(0.0, 1e9)
+PAPER_BLUR = Path(__file__).resolve().parents[2] / "scenarios" / "faults" / "blur.yaml"
 
 
 @pytest.fixture
@@ -276,6 +278,52 @@ def test_an_oblique_blur_of_a_colour_image_blurs_each_channel_as_filtering_with_
     expected = cv2.filter2D(image, -1, blur.kernel(), borderType=cv2.BORDER_REPLICATE)
     result = blur.apply(image)
     assert result.shape == image.shape and np.max(np.abs(result.astype(int) - expected)) <= 1
+
+
+# ---- the blur over a flat surround --------------------------------------------------------
+@settings(max_examples=300, deadline=None)
+@given(length_px=st.integers(2, 31), angle_deg=st.floats(-180.0, 180.0),
+       shape=st.tuples(st.integers(1, 120), st.integers(1, 120)), level=st.integers(0, 255),
+       box=st.tuples(st.floats(0, 1), st.floats(0, 1), st.floats(0, 0.6), st.floats(0, 0.6)),
+       seed=st.integers(0, 2**32 - 1))
+def test_a_blur_of_an_image_with_a_flat_surround_is_bit_for_bit_the_whole_images_filter(
+        length_px, angle_deg, shape, level, box, seed):
+    # something anywhere (at the border too) on one grey level: only near it is filtered
+    rows, cols = shape
+    image = np.full(shape, level, np.uint8)
+    y, x = int(box[0] * (rows - 1)), int(box[1] * (cols - 1))
+    h, w = max(1, int(box[2] * rows)), max(1, int(box[3] * cols))
+    image[y:y + h, x:x + w] = np.random.default_rng(seed).integers(0, 256, image[y:y + h, x:x + w].shape)
+    blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
+    line = F._line_filter(length_px, angle_deg)
+    assert np.array_equal(blur.apply(image), F._filter(image, line))
+
+
+def test_a_noise_free_render_is_filtered_near_the_target_only_and_exactly():
+    from avs_cli.experiment import build
+    from avs_cli.experiment.scenario import load_scenario
+
+    with World(build.sim_config(load_scenario(PAPER_BLUR))) as paper:
+        image = paper.render()  # 512 x 512, the target 177 px across
+    for length_px, angle_deg in ((7, 30.0), (31, 30.0), (15, 0.0)):
+        line = F._line_filter(length_px, angle_deg)
+        surround = F._surround(image, line)
+        assert surround is not None  # the flat surround is seen
+        (top, bottom, left, right), _ = surround
+        assert (bottom - top) * (right - left) < 0.5 * image.size
+        assert np.array_equal(F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg).apply(image),
+                              F._filter(image, line))
+
+
+def test_a_noisy_image_or_a_flat_one_is_handled_whole():
+    line = F._line_filter(15, 30.0)
+    noisy = np.random.default_rng(0).integers(0, 256, (64, 64), dtype=np.uint8)
+    assert F._surround(noisy, line) is None
+    flat = np.full((64, 64), 77, np.uint8)
+    assert np.array_equal(F.Blur(ALWAYS, length_px=15, angle_deg=30.0).apply(flat), flat)
+    big = np.full((64, 64), 9, np.uint8)
+    big[2:60, 3:61] = noisy[2:60, 3:61]  # what differs covers most of it: filtered whole
+    assert F._surround(big, line) is None
 
 
 def test_an_oblique_blur_gives_the_same_image_every_time_and_leaves_its_input_alone():
