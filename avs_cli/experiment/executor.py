@@ -67,6 +67,7 @@ import uuid
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
+from multiprocessing import forkserver
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any, Literal, Protocol, Self
@@ -217,18 +218,21 @@ def threads_per_worker(workers: int) -> int:
     return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
-def worker_context(*preload: str) -> Any:
+def worker_context(*preload: str, start: bool = False) -> Any:
     """The multiprocessing context workers start from (:func:`start_method`).
 
     With ``forkserver``, the server imports the simulation (and ``preload``) once, before it
     forks its first worker: each worker starts with it imported, in milliseconds, where a
     fresh interpreter takes ~1.3 s to import pybullet, OpenCV and matplotlib, and the workers
-    share those pages. Only the server's first start reads the list.
+    share those pages. Only the server's first start reads the list; ``start`` starts it now
+    (it imports in its own process while the caller goes on), else the first worker does.
     """
     method = start_method()
     context = multiprocessing.get_context(method)
     if method == "forkserver":
         context.set_forkserver_preload([WORKER_PRELOAD, *preload])
+        if start:
+            forkserver.ensure_running()
     return context
 
 
@@ -511,6 +515,11 @@ class DaskExecutor:
         """Start the LocalCluster or connect to the scheduler (ExecutorError if unreachable)."""
         if self._client is not None:
             return
+        if self.address is None:
+            # the nannies' workers fork from the one server, with the simulation and Dask
+            # imported; started now, it imports them on one core while this client imports
+            # Dask on the other (about 0.4 s of the cluster's start)
+            worker_context("distributed", start=True)
         distributed = _import_distributed()
         import logging
 
@@ -523,17 +532,13 @@ class DaskExecutor:
             # workers as local workers start (forkserver where there is one: a fork of a server
             # that has imported Dask already, instead of a fresh interpreter importing it again)
             with dask.config.set({**LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-method": start_method()}):
-                # the nannies' workers fork from the one server, with Dask and the simulation
-                # imported: Dask names its own preload on its first use, then leaves it alone
-                distributed.utils.get_mp_context()
-                worker_context("distributed")
                 self._cluster = distributed.LocalCluster(
                     n_workers=self.n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
                     # loopback only (scheduler, workers, nanny); no dashboard: the scheduler's small
                     # HTTP server on a free loopback port, not 8787 on every interface
                     host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                    # pay for pybullet, OpenCV and matplotlib while the cluster starts, as a
-                    # local worker does before it says it is ready
+                    # the simulation imported before the first run (already, where the worker
+                    # forked from the server above), as a local worker has it before it is ready
                     preload=[WORKER_PRELOAD], silence_logs=logging.ERROR,
                     # each worker's share of the cores for OpenCV (see threads_per_worker)
                     env={"OPENCV_FOR_THREADS_NUM": str(threads_per_worker(self.n_workers))})
