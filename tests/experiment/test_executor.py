@@ -256,3 +256,27 @@ def test_workers_start_from_a_server_that_has_the_simulation_imported():
         import multiprocessing.forkserver
 
         assert WORKER_PRELOAD in multiprocessing.forkserver._forkserver._preload_modules
+
+
+def test_a_run_is_the_same_whatever_opencv_thread_count_its_worker_has(tmp_path):
+    # workers run OpenCV on their share of the cores; `avs run` on all of them: same log
+    import cv2
+
+    from avs_cli.experiment.executor import execute
+
+    raw = load_raw(PAPER)
+    for assignment in ("duration_s=1.5", "camera.noise_std=2", "expect=[]",
+                       "target.motions=[{kind: translate, axis: right, amount: 0.05, start_s: 0.3, end_s: 1.2}]",
+                       "faults=[{kind: blur, length_px: 15, angle_deg: 30, start_s: 0.5}]"):
+        apply_override(raw, assignment)
+    before = cv2.getNumThreads()
+    logs = []
+    try:
+        for threads in (1, max(2, os.cpu_count() or 2)):
+            cv2.setNumThreads(threads)
+            outcome = execute(RunSpec(f"t{threads}", raw, "paper 512 px", figures=False), tmp_path / f"t{threads}")
+            assert outcome.status == "completed", outcome.error
+            logs.append((tmp_path / f"t{threads}" / "log.mcap").read_bytes())
+    finally:
+        cv2.setNumThreads(before)
+    assert logs[0] == logs[1]
