@@ -134,12 +134,12 @@ class Blur:
 
         A flat surround is not filtered (:func:`_surround`): where every pixel within the
         kernel's reach has one grey level, the result is that level's. When the image's
-        corners agree, the pixels that differ from them are found (one comparison and their
-        bounding box, ~0.03 ms at 512 x 512) and only that box, widened by the kernel's reach
-        twice, is filtered; the rest is filled. A noise-free render of the paper's target,
-        177 x 177 px of 512 x 512, is filtered over a sixth of its pixels. The result is bit
-        for bit that of filtering the whole image (a test); a noisy image costs the corner
-        check only.
+        corners agree, the pixels that differ from them are found (their bounding box, read
+        8 pixels at a time, 0.04-0.05 ms at 512 x 512) and only that box, widened by the
+        kernel's size, is filtered; the rest is filled. A noise-free render of the paper's
+        target, 177 x 177 px of 512 x 512, is filtered over 14-18 % of its pixels. The result
+        is bit for bit that of filtering the whole image (a test); a noisy image costs the
+        corner check only (the camera's own noise is added after the faults).
 
         Every way equals filtering with the kernel up to the rounding of a sum that falls on a
         half (1 grey level at most).
@@ -371,9 +371,7 @@ def _buffers(shape: tuple[int, int], count: int) -> list[np.ndarray]:
     grown only when a call needs more (a blur of a moving target's crop asks for a new shape
     every tick)."""
     size = shape[0] * shape[1]
-    held: list[np.ndarray] = getattr(_WORKSPACE, "buffers", [])
-    if held and held[0].size < size:
-        held = []
+    held = [flat for flat in getattr(_WORKSPACE, "buffers", []) if flat.size >= size]
     held.extend(np.empty(size, np.uint16) for _ in range(count - len(held)))
     _WORKSPACE.buffers = held
     return [flat[:size].reshape(shape) for flat in held[:count]]

@@ -315,6 +315,24 @@ def test_a_noise_free_render_is_filtered_near_the_target_only_and_exactly():
                               F._filter(image, line))
 
 
+def test_the_sums_reuse_their_buffers_across_shapes_and_plans():
+    # a moving target's crop changes shape every tick, and two blurs' plans need different
+    # numbers of buffers: every call gets buffers big enough, and the same answer as a fresh one
+    rng = np.random.default_rng(5)
+    three, four = F._line_filter(11, 30.0), F._line_filter(31, 30.0)  # 3 and 4 buffers
+    assert (three.plan.buffers, four.plan.buffers) == (3, 4)
+    F._WORKSPACE.buffers = []
+    # big with three buffers, then small with four (a fourth, small buffer), then medium with four
+    for line, shape in ((three, (120, 120)), (four, (20, 20)), (four, (60, 60)), (three, (90, 30)),
+                        (four, (130, 125))):
+        image = rng.integers(0, 256, shape, dtype=np.uint8)
+        result = F._sum_shifted(image, line)
+        held = F._WORKSPACE.buffers
+        F._WORKSPACE.buffers = []  # fresh buffers
+        assert np.array_equal(result, F._sum_shifted(image, line))
+        F._WORKSPACE.buffers = held
+
+
 def test_a_noisy_image_or_a_flat_one_is_handled_whole():
     line = F._line_filter(15, 30.0)
     noisy = np.random.default_rng(0).integers(0, 256, (64, 64), dtype=np.uint8)
