@@ -4,7 +4,8 @@ Faults are applied to the image the camera renders and to the increments the mot
 never inside the servo pipeline, which only sees the consequences. Per tick k, at t = k·period:
 
 1. a camera bump due by t moves the camera on its mount (for good), then the camera renders;
-2. the scene-side faults, in this order: occlusion (a disc drawn over a marker where the sim
+2. the scene-side faults, in this order whatever the order the scenario lists them in:
+   occlusion (a disc drawn over a marker where the sim
    projects it, or a rectangle), lighting (I' = g·I + o, ramped), motion blur, then pixel
    noise (gaussian or salt and pepper), as light → optics → sensor; then the camera's own
    noise (``camera.noise_std``), which the blur therefore does not smooth;
@@ -530,6 +531,11 @@ class FaultedWorld(Protocol):
     def bump_camera(self, c_T_bumped: np.ndarray) -> None: ...
 
 
+#: the order the scene-side faults act on the image: what is in front of the target, the light,
+#: the optics, the sensor (the camera's own noise comes after all of them)
+_IMAGE_ORDER: dict[type, int] = {Occlusion: 1, Lighting: 2, Blur: 3, Noise: 4}
+
+
 class FaultInjector:
     """Applies a scenario's faults, tick by tick. Stateful (the frame buffer, the bumps done,
     the random stream); one per run."""
@@ -544,6 +550,9 @@ class FaultInjector:
         self._bumped: set[int] = set()
         self._seed = int(seed)
         self._banks: dict[int, NoiseBank] = {}
+        # the scene-side faults as light -> optics -> sensor, whatever order the scenario lists
+        # them in (stable: two of a kind keep theirs); the others do not touch the image
+        self._order = sorted(range(len(faults)), key=lambda i: _IMAGE_ORDER.get(type(faults[i]), 0))
 
     def observe(self, k: int, world: FaultedWorld, render: Callable[[], np.ndarray],
                 sensor: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, Injected]:
@@ -562,7 +571,8 @@ class FaultInjector:
                 bumped = True
         image = render()
         occluded: list[int] = []
-        for i, f in enumerate(self.faults):
+        for i in self._order:
+            f = self.faults[i]
             if isinstance(f, CameraBump):
                 if i in self._bumped:
                     active.append(f"{f.kind}[{i}]")

@@ -315,6 +315,22 @@ def test_a_noise_free_render_is_filtered_near_the_target_only_and_exactly():
                               F._filter(image, line))
 
 
+def test_the_scene_side_faults_act_as_light_optics_sensor_whatever_order_they_are_listed_in():
+    # listed noise first: the blur still comes before it, so it does not smooth the noise, and
+    # the occluder (here a region) is drawn before the blur, whose edge it blurs
+    def render():
+        return np.full((64, 80), 128, np.uint8)
+
+    listed = (F.Noise(ALWAYS, std=6.0), F.Blur(ALWAYS, length_px=15, angle_deg=30.0),
+              F.Occlusion(ALWAYS, region_px=(20, 20, 20, 20), grey=40))
+    image, injected = F.FaultInjector(listed, 0, PERIOD_S).observe(0, None, render)
+    assert injected.active == ("occlusion[2]", "blur[1]", "noise[0]")
+    flat = image[45:, :].astype(float) - 128.0  # away from the occluder and its blurred edge
+    assert flat.std() == pytest.approx(np.sqrt(36 + 1 / 12), rel=0.1)  # unsmoothed (blurred: ~1.6)
+    edge = image[20:40, 14:20].astype(float)  # the occluder's left edge, smeared by the blur
+    assert 45 < np.median(edge) < 120
+
+
 def test_the_sums_reuse_their_buffers_across_shapes_and_plans():
     # a moving target's crop changes shape every tick, and two blurs' plans need different
     # numbers of buffers: every call gets buffers big enough, and the same answer as a fresh one
