@@ -255,7 +255,10 @@ def test_workers_start_from_a_server_that_has_the_simulation_imported():
     if start_method() == "forkserver":
         import multiprocessing.forkserver
 
-        assert WORKER_PRELOAD in multiprocessing.forkserver._forkserver._preload_modules
+        preload = getattr(multiprocessing.forkserver._forkserver, "_preload_modules", None)
+        if preload is None:
+            pytest.skip("this Python's forkserver does not show its preload list")
+        assert WORKER_PRELOAD in preload
 
 
 def test_a_run_is_the_same_whatever_opencv_thread_count_its_worker_has(tmp_path):
