@@ -305,15 +305,15 @@ _OP_MESSAGE: Final = int(Opcode.MESSAGE)
 
 
 #: The summary records :func:`_summary_topic_counts` reads.
-_SUMMARY_RECORDS: Final[dict[int, Callable[[ReadDataStream], object]]] = {
-    Opcode.CHANNEL: Channel.read,
-    Opcode.STATISTICS: Statistics.read,
-    Opcode.SUMMARY_OFFSET: SummaryOffset.read,
+_SUMMARY_RECORDS: Final[dict[int, type]] = {
+    Opcode.CHANNEL: Channel,
+    Opcode.STATISTICS: Statistics,
+    Opcode.SUMMARY_OFFSET: SummaryOffset,
 }
 
 
-def _parse(opcode: int, body: bytes | memoryview) -> object:
-    return _PARSED[opcode].read(ReadDataStream(io.BytesIO(body)))  # type: ignore[attr-defined]
+def _parse(opcode: int, body: bytes | memoryview, kinds: dict[int, type] = _PARSED) -> object:
+    return kinds[opcode].read(ReadDataStream(io.BytesIO(body)))  # type: ignore[attr-defined]
 
 
 def _message(view: memoryview, start: int, length: int) -> Message:
@@ -726,9 +726,8 @@ def _records_in(data: bytes, path: Path) -> Iterator[object]:
         opcode, length = _PREFIX.unpack_from(data, position)
         body = data[position + _PREFIX.size : position + _PREFIX.size + length]
         position += _PREFIX.size + length
-        kind = _SUMMARY_RECORDS.get(opcode)
         try:
-            yield kind(ReadDataStream(io.BytesIO(body))) if kind is not None else None
+            yield _parse(opcode, body, _SUMMARY_RECORDS) if opcode in _SUMMARY_RECORDS else None
         except (McapError, ValueError, struct.error, EOFError) as error:
             raise LogError(f"{path}: cannot parse a summary record (opcode {opcode:#x}): {error}") from error
 
