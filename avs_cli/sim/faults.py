@@ -110,8 +110,10 @@ class Blur:
         """A normalised line kernel of ``length_px`` at ``angle_deg``."""
         return _line_filter(self.length_px, self.angle_deg).kernel.copy()
 
-    def apply(self, image: np.ndarray) -> np.ndarray:
-        """``image`` filtered with :meth:`kernel` (correlation, borders replicated), uint8.
+    def apply(self, image: np.ndarray, in_place: bool = False) -> np.ndarray:
+        """``image`` filtered with :meth:`kernel` (correlation, borders replicated), uint8;
+        with ``in_place``, ``image`` itself may be changed and returned (the fault layer owns
+        its renders), which spares filling a new image where the surround is flat.
 
         The taps are equal, so the filter is the sum of the image shifted to each tap, divided
         by their count. Three ways, by what is fastest (medians at 512 x 512,
@@ -136,7 +138,7 @@ class Blur:
         A flat surround is not filtered (:func:`_surround`): where every pixel within the
         kernel's reach has one grey level, the result is that level's. When the image's
         corners agree, the pixels that differ from them are found (their bounding box, read
-        8 pixels at a time, 0.04-0.05 ms at 512 x 512) and only that box, widened by the
+        4 pixels at a time, 0.025-0.046 ms at 512 x 512) and only that box, widened by the
         kernel's size, is filtered; the rest is filled. A noise-free render of the paper's
         target, 177 x 177 px of 512 x 512, is filtered over 14-18 % of its pixels. The result
         is bit for bit that of filtering the whole image (a test); a noisy image costs the
@@ -150,12 +152,31 @@ class Blur:
         if surround is None:
             return _filter(image, line)
         (top, bottom, left, right), (inner_top, inner_left, height, width) = surround
-        out = np.full_like(image, _blurred_level(self.length_px, self.angle_deg, int(image[0, 0])))
+        level = int(image[0, 0])
+        blurred = _blurred_level(self.length_px, self.angle_deg, level)
+        if in_place and blurred == level:
+            out = image  # every pixel outside the exact part is ``level`` and stays it
+        else:
+            out = np.full_like(image, blurred)
         if height and width:
-            crop = _filter(image[top:bottom, left:right], line)
-            out[top + inner_top:top + inner_top + height, left + inner_left:left + inner_left + width] = \
-                crop[inner_top:inner_top + height, inner_left:inner_left + width]
+            exact = _exact_part(image[top:bottom, left:right], line, (inner_top, inner_left, height, width))
+            out[top + inner_top:top + inner_top + height, left + inner_left:left + inner_left + width] = exact
         return out
+
+
+def _exact_part(crop: np.ndarray, line: _LineFilter, part: _Box) -> np.ndarray:
+    """``part`` (top, left, height, width) of ``crop`` filtered, a new array. Where the part
+    lies the kernel's reach inside the crop on every side (the crop was not clipped by the
+    image's border), the sums read the crop itself: no border, and only the part is summed
+    (:func:`_sum_shifted` with ``bordered=True``, ~20 % fewer pixels than the whole crop at
+    31 px); otherwise the crop is filtered whole, its border replicated as the image's."""
+    top, left, height, width = part
+    (kh, kw), (ax, ay) = line.taps.shape, line.anchor
+    inside = (top == ay and left == ax and crop.shape[0] - top - height == kh - 1 - ay
+              and crop.shape[1] - left - width == kw - 1 - ax)
+    if inside and not line.box and cv2.countNonZero(line.taps) > DENSE_MAX_TAPS and crop.ndim == 2:
+        return _sum_shifted(crop, line, bordered=True)
+    return _filter(crop, line)[top:top + height, left:left + width]
 
 
 @functools.lru_cache(maxsize=1024)
@@ -207,26 +228,29 @@ def _surround(image: np.ndarray, line: _LineFilter) -> tuple[_Box, _Box] | None:
             (exact_top - top, exact_left - left, exact_bottom - exact_top, exact_right - exact_left))
 
 
-#: the grey level repeated in the 8 bytes of a uint64
-_BYTES_OF_ONE = 0x0101010101010101
+#: the grey level repeated in the 4 bytes of a uint32
+_BYTES_OF_ONE = 0x01010101
 
 
 def _differing_box(image: np.ndarray, level: int) -> tuple[int, int, int, int] | None:
     """(x, y, w, h) of a box holding every pixel of ``image`` (grey uint8) other than ``level``,
-    None if there is none. Read 8 pixels at a time as one uint64 where the rows allow (0.03 ms
-    at 512 x 512, where OpenCV's comparison and bounding box take 0.08): the box is then
-    widened to whole words, which only makes it larger."""
+    None if there is none. Read 4 pixels at a time as one int32 where the rows allow (OpenCV's
+    comparison and bounding box of the words: 0.025 ms at 512 x 512 in the cache, 0.046 out of
+    it, where the bytes take 0.08 and a numpy scan of 8-byte words 0.034 and 0.079): the box is
+    then widened to whole words, which only makes it larger."""
     rows, cols = image.shape
-    if cols % 8 or not image.flags.c_contiguous:
-        x, y, w, h = cv2.boundingRect(cv2.compare(image, level, cv2.CMP_NE))
-        return None if w == 0 else (x, y, w, h)
-    differs = image.view(np.uint64) != np.uint64(level * _BYTES_OF_ONE)
-    in_rows = np.flatnonzero(differs.any(axis=1))
-    if in_rows.size == 0:
-        return None
-    in_words = np.flatnonzero(differs[in_rows[0]:in_rows[-1] + 1].any(axis=0))
-    x0, x1 = 8 * int(in_words[0]), 8 * int(in_words[-1]) + 8
-    return x0, int(in_rows[0]), x1 - x0, int(in_rows[-1]) - int(in_rows[0]) + 1
+    if cols % 4 or not image.flags.c_contiguous:
+        # numpy, not OpenCV: OpenCV takes an image of up to 4 pixels for a scalar
+        differs = image != level
+        in_rows = np.flatnonzero(differs.any(axis=1))
+        if in_rows.size == 0:
+            return None
+        in_cols = np.flatnonzero(differs[in_rows[0]:in_rows[-1] + 1].any(axis=0))
+        x0, y0 = int(in_cols[0]), int(in_rows[0])
+        return x0, y0, int(in_cols[-1]) + 1 - x0, int(in_rows[-1]) + 1 - y0
+    word = int(np.array([level * _BYTES_OF_ONE], np.uint32).view(np.int32)[0])
+    x, y, w, h = cv2.boundingRect(cv2.compare(image.view(np.int32), word, cv2.CMP_NE))
+    return None if w == 0 else (4 * x, y, 4 * w, h)
 
 
 def _filter(image: np.ndarray, line: _LineFilter) -> np.ndarray:
@@ -378,20 +402,32 @@ def _buffers(shape: tuple[int, int], count: int) -> list[np.ndarray]:
     return [flat[:size].reshape(shape) for flat in held[:count]]
 
 
-def _sum_shifted(image: np.ndarray, line: _LineFilter) -> np.ndarray:
+def _sum_shifted(image: np.ndarray, line: _LineFilter, bordered: bool = False) -> np.ndarray:
     """``image`` correlated with ``line.kernel`` by ``line.plan``: exact uint16 sums (31 taps
     of 255 fit) in reused buffers, the image bordered (replicated) and widened once, scaled by
     1/taps and rounded to uint8 at the end. Adding uint8 to uint16 directly costs ten times
-    more than uint16 to uint16. A colour image is summed one channel at a time."""
+    more than uint16 to uint16. A colour image is summed one channel at a time.
+
+    With ``bordered``, ``image`` already holds its border: the kernel's bounding box less one
+    around what is wanted (the anchor's side first), and the result is the inner part only,
+    smaller than ``image`` by that."""
     if image.ndim == 3:
-        return cv2.merge([_sum_shifted(channel, line) for channel in cv2.split(image)])
-    height, width = image.shape
-    top_rows, left_cols = line.anchor[1], line.anchor[0]
-    padded_shape = (height + line.taps.shape[0] - 1, width + line.taps.shape[1] - 1)
+        return cv2.merge([_sum_shifted(channel, line, bordered) for channel in cv2.split(image)])
+    kh, kw = line.taps.shape
+    if bordered:
+        height, width = image.shape[0] - (kh - 1), image.shape[1] - (kw - 1)
+        padded_shape = image.shape
+    else:
+        height, width = image.shape
+        padded_shape = (height + kh - 1, width + kw - 1)
     buffers = _buffers(padded_shape, line.plan.buffers)
-    # border the uint8 image, then widen it: 0.064 ms, against 0.077 widening first (512 x 512)
-    np.copyto(buffers[0], cv2.copyMakeBorder(image, top_rows, line.taps.shape[0] - 1 - top_rows, left_cols,
-                                             line.taps.shape[1] - 1 - left_cols, cv2.BORDER_REPLICATE))
+    if bordered:
+        np.copyto(buffers[0], image)
+    else:
+        # border the uint8 image, then widen it: 0.064 ms, against 0.077 widening first (512 x 512)
+        top_rows, left_cols = line.anchor[1], line.anchor[0]
+        np.copyto(buffers[0], cv2.copyMakeBorder(image, top_rows, kh - 1 - top_rows, left_cols,
+                                                 kw - 1 - left_cols, cv2.BORDER_REPLICATE))
     for step in line.plan.steps:
         row0, row1 = step.low[0], padded_shape[0] - step.high[0]
         col0, col1 = step.low[1], padded_shape[1] - step.high[1]
@@ -557,7 +593,8 @@ class FaultInjector:
     def observe(self, k: int, world: FaultedWorld, render: Callable[[], np.ndarray],
                 sensor: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, Injected]:
         """The image the servo gets at tick k, and what was done to it. ``world`` is the open
-        :class:`~avs_cli.sim.world.World` (bumps, marker projections); ``render`` renders it;
+        :class:`~avs_cli.sim.world.World` (bumps, marker projections); ``render`` renders it
+        into a new image each call, which the faults may change in place (``World.render`` does);
         ``sensor`` (the scenario's own camera noise) is applied after the scene-side faults,
         as the sensor sees the light the optics let through, before the transport."""
         t = k * self.period_s
@@ -589,7 +626,7 @@ class FaultInjector:
                 # saturating (0..255), rounded: what a sensor's clipped response does
                 image = cv2.addWeighted(image, gain, image, 0.0, strength * f.offset)
             elif isinstance(f, Blur):
-                image = f.apply(image)
+                image = f.apply(image, in_place=True)
             elif isinstance(f, Noise):
                 image = self._bank(i, f, image.shape).apply(image)
             if not isinstance(f, (DropFrames, Latency)):

@@ -296,7 +296,32 @@ def test_a_blur_of_an_image_with_a_flat_surround_is_bit_for_bit_the_whole_images
     image[y:y + h, x:x + w] = np.random.default_rng(seed).integers(0, 256, image[y:y + h, x:x + w].shape)
     blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
     line = F._line_filter(length_px, angle_deg)
-    assert np.array_equal(blur.apply(image), F._filter(image, line))
+    expected = F._filter(image, line)
+    assert np.array_equal(blur.apply(image), expected)
+    assert np.array_equal(blur.apply(image.copy(), in_place=True), expected)  # as the fault layer calls it
+
+
+@settings(max_examples=300, deadline=None)
+@given(shape=st.tuples(st.integers(1, 70), st.integers(1, 70)), level=st.integers(0, 255),
+       spots=st.lists(st.tuples(st.floats(0, 1), st.floats(0, 1), st.integers(0, 255)), max_size=4),
+       strided=st.booleans())
+def test_the_differing_box_holds_every_pixel_off_the_level_and_little_more(shape, level, spots, strided):
+    image = np.full(shape, level, np.uint8)
+    for fy, fx, grey in spots:
+        image[int(fy * (shape[0] - 1)), int(fx * (shape[1] - 1))] = grey
+    if strided:
+        image = np.full((shape[0], shape[1] + 3), level, np.uint8)[:, :shape[1]]
+        for fy, fx, grey in spots:
+            image[int(fy * (shape[0] - 1)), int(fx * (shape[1] - 1))] = grey
+    rows, cols = np.nonzero(image != level)
+    found = F._differing_box(image, level)
+    if rows.size == 0:
+        assert found is None
+        return
+    x, y, w, h = found
+    assert (y, y + h) == (rows.min(), rows.max() + 1)  # rows: tight
+    assert x <= cols.min() and cols.max() < x + w  # columns: whole words of 4 at most
+    assert cols.min() - x < 4 and x + w - 1 - cols.max() < 4 and 0 <= x and x + w <= image.shape[1]
 
 
 def test_a_noise_free_render_is_filtered_near_the_target_only_and_exactly():
