@@ -45,7 +45,7 @@ from avs_cli.experiment.metrics import FEATURES, phases
 from avs_cli.experiment.scenario import scenario_from_mapping
 from avs_cli.experiment.trace import Trace, TraceBuilder
 from avs_cli.logio import reader
-from avs_cli.logio.safe_io import write_atomic
+from avs_cli.logio.safe_io import atomic_path, write_atomic
 
 if TYPE_CHECKING:
     from avs_cli.experiment.executor import Executor
@@ -218,7 +218,8 @@ def peaks_figure(rows: Sequence[ClaimRow], phase_names: Sequence[str], path: Pat
     axes[0, 0].legend(fontsize=8)
     fig.suptitle("Peak point error per motion phase (filled: verdict tracked; hollow: not)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    with atomic_path(path) as temp:  # a reader never sees half a PNG
+        fig.savefig(temp, dpi=80)
     plt.close(fig)
     return path
 
@@ -263,7 +264,8 @@ def paths_figure(traces: dict[str, Trace], scenario, path: Path) -> Path:
     axes[-1].set_xlabel("time [s] (grey: target motions)")
     fig.suptitle("Affine feature errors over the paper's target path", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    with atomic_path(path) as temp:  # a reader never sees half a PNG
+        fig.savefig(temp, dpi=80)
     plt.close(fig)
     return path
 

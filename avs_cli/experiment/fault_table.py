@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from avs_cli.experiment.fault_metrics import VERDICTS
+from avs_cli.logio.safe_io import atomic_path
 
 COMMAND = ("avs batch scenarios/sweeps/faults -o BATCH -j 2 --no-logs --no-figures"
            " && python -m avs_cli.experiment.fault_table BATCH")
@@ -119,7 +120,8 @@ def figures(cells: list[Cell], out_dir: Path) -> list[str]:
     ax.set_ylabel("runs (seeds)")
     ax.legend(fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, 1.15))
     fig.tight_layout()
-    fig.savefig(out_dir / "verdicts.png", dpi=120)
+    with atomic_path(out_dir / "verdicts.png") as temp:  # a reader never sees half a PNG
+        fig.savefig(temp, dpi=120)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(max(8.0, 0.55 * len(cells)), 4.0))
@@ -129,7 +131,8 @@ def figures(cells: list[Cell], out_dir: Path) -> list[str]:
     ax.set_ylabel("peak point error [px] (each seed)")
     ax.set_yscale("log")
     fig.tight_layout()
-    fig.savefig(out_dir / "peaks.png", dpi=120)
+    with atomic_path(out_dir / "peaks.png") as temp:  # a reader never sees half a PNG
+        fig.savefig(temp, dpi=120)
     plt.close(fig)
     return ["verdicts.png", "peaks.png"]
 

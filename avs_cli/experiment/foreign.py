@@ -64,6 +64,7 @@ from avs_cli.experiment.scenario import (
 )
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.records import JointState, Tick, TruthStep
+from avs_cli.logio.safe_io import atomic_path
 
 IMAGE_TYPE: Final = "sensor_msgs/msg/Image"
 JOINT_STATE_TYPE: Final = "sensor_msgs/msg/JointState"
@@ -472,6 +473,7 @@ def increments_figure(t_s: np.ndarray, recorded: np.ndarray, counterfactual: np.
     axes[-1, 0].set_xlabel("time [s] from the first image")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as temp:  # a reader never sees half a PNG
+        fig.savefig(temp, dpi=110)
     plt.close(fig)
     return path

@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt
 from avs_cli.experiment.metrics import phases
 from avs_cli.experiment.scenario import Scenario
 from avs_cli.experiment.trace import Trace
+from avs_cli.logio.safe_io import atomic_path
 
 PHASE_COLOURS = ("#dde8f6", "#f6e6d8", "#e2f2dc", "#efdff2", "#f2f0d6", "#dff2f1")
 
@@ -44,7 +45,8 @@ def _tolerance(scenario: Scenario, feature: int) -> float:
 
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as temp:  # a reader never sees half a PNG
+        fig.savefig(temp, dpi=110)
     plt.close(fig)
     return path
 

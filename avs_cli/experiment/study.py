@@ -27,7 +27,7 @@ import numpy as np
 from avs_cli.errors import OutputError, ScenarioError
 from avs_cli.experiment.study_findings import findings_json, findings_section, metric_value
 from avs_cli.experiment.study_metrics import RETURN_FRACTION
-from avs_cli.logio.safe_io import write_atomic
+from avs_cli.logio.safe_io import atomic_path, write_atomic
 
 STUDY_DIR = Path("scenarios/study")
 RUNS_DIR = "runs"
@@ -246,7 +246,8 @@ def residual_figure(groups: Sequence[tuple[str, list[dict], list[dict | None]]],
     ax.set_yscale("log")
     ax.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as temp:  # a reader never sees half a PNG
+        fig.savefig(temp, dpi=110)
     plt.close(fig)
     return True
 
@@ -305,7 +306,8 @@ def adaptation_figure(groups: Sequence[tuple[str, list[dict], list[dict | None]]
     fig.suptitle("4. Adaptation: how Ĵ approaches J (the log's truth), at each phase's end; "
                  "mean over seeds, band ± std", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as temp:  # a reader never sees half a PNG
+        fig.savefig(temp, dpi=110)
     plt.close(fig)
     return True
 

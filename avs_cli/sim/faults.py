@@ -110,10 +110,14 @@ class Blur:
         """A normalised line kernel of ``length_px`` at ``angle_deg``."""
         return _line_filter(self.length_px, self.angle_deg).kernel.copy()
 
-    def apply(self, image: np.ndarray, in_place: bool = False) -> np.ndarray:
+    def apply(self, image: np.ndarray, in_place: bool = False,
+              drawn: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """``image`` filtered with :meth:`kernel` (correlation, borders replicated), uint8;
         with ``in_place``, ``image`` itself may be changed and returned (the fault layer owns
-        its renders), which spares filling a new image where the surround is flat.
+        its renders), which spares filling a new image where the surround is flat. ``drawn``
+        (x, y, w, h) [px], if given, holds every pixel that differs from the others' one grey
+        level (the renderer says where it drew: :meth:`World.drawn_box`), which spares
+        finding them.
 
         The taps are equal, so the filter is the sum of the image shifted to each tap, divided
         by their count. Three ways, by what is fastest (medians at 512 x 512,
@@ -148,7 +152,7 @@ class Blur:
         half (1 grey level at most).
         """
         line = _line_filter(self.length_px, self.angle_deg)
-        surround = _surround(image, line)
+        surround = _surround(image, line, drawn)
         if surround is None:
             return _filter(image, line)
         (top, bottom, left, right), (inner_top, inner_left, height, width) = surround
@@ -195,10 +199,14 @@ SURROUND_MAX_SHARE = 0.5
 _Box = tuple[int, int, int, int]
 
 
-def _surround(image: np.ndarray, line: _LineFilter) -> tuple[_Box, _Box] | None:
+def _surround(image: np.ndarray, line: _LineFilter, drawn: _Box | None = None) -> tuple[_Box, _Box] | None:
     """Where a blur must filter, if ``image`` (grey) is flat around what it shows: the crop to
     filter (top, bottom, left, right) and, inside that crop, the part of its result that is
     exact (top, left, height, width); None to filter the whole image.
+
+    ``drawn`` (x, y, w, h), if given, is a box that holds every pixel off the surround's level
+    (where the renderer drew): used instead of reading the image to find them when it leaves
+    the top-left pixel out, which then shows the level.
 
     The pixels that differ from the corners' level lie in a box B. Output pixel p reads input
     p + d for the taps' offsets d in [-a, k - 1 - a] (k the kernel's bounding box, a its
@@ -209,11 +217,14 @@ def _surround(image: np.ndarray, line: _LineFilter) -> tuple[_Box, _Box] | None:
     """
     if image.ndim != 2:
         return None
-    level = image[0, 0]
-    if image[0, -1] != level or image[-1, 0] != level or image[-1, -1] != level:
-        return None
     rows, cols = image.shape
-    found = _differing_box(image, int(level))
+    if drawn is not None and (drawn[2] == 0 or drawn[3] == 0 or drawn[0] > 0 or drawn[1] > 0):
+        found = drawn if drawn[2] and drawn[3] else None
+    else:
+        level = image[0, 0]
+        if image[0, -1] != level or image[-1, 0] != level or image[-1, -1] != level:
+            return None
+        found = _differing_box(image, int(level))
     if found is None:  # one grey level everywhere
         return (0, 0, 0, 0), (0, 0, 0, 0)
     x, y, w, h = found
@@ -565,6 +576,7 @@ class FaultedWorld(Protocol):
     def project_markers(self) -> np.ndarray: ...  # (4, 2) [px] true marker centres
     def marker_radius_px(self) -> np.ndarray: ...  # (4,) [px] their projected radii
     def bump_camera(self, c_T_bumped: np.ndarray) -> None: ...
+    def drawn_box(self) -> tuple[int, int, int, int] | None: ...  # where the last render drew, if known
 
 
 #: the order the scene-side faults act on the image: what is in front of the target, the light,
@@ -607,6 +619,8 @@ class FaultInjector:
                 self._bumped.add(i)
                 bumped = True
         image = render()
+        # where the render drew (outside it, one grey level), while the faults keep that true
+        drawn = world.drawn_box() if world is not None and hasattr(world, "drawn_box") else None
         occluded: list[int] = []
         for i in self._order:
             f = self.faults[i]
@@ -620,15 +634,16 @@ class FaultInjector:
             strength = 1.0
             if isinstance(f, Occlusion):
                 image = self._occlude(image, f, world, occluded)
+                drawn = None
             elif isinstance(f, Lighting):
                 strength = f.level(t)
                 gain = 1.0 + strength * (f.gain - 1.0)
                 # saturating (0..255), rounded: what a sensor's clipped response does
-                image = cv2.addWeighted(image, gain, image, 0.0, strength * f.offset)
+                image = cv2.addWeighted(image, gain, image, 0.0, strength * f.offset)  # flat stays flat
             elif isinstance(f, Blur):
-                image = f.apply(image, in_place=True)
+                image, drawn = f.apply(image, in_place=True, drawn=drawn), None
             elif isinstance(f, Noise):
-                image = self._bank(i, f, image.shape).apply(image)
+                image, drawn = self._bank(i, f, image.shape).apply(image), None
             if not isinstance(f, (DropFrames, Latency)):
                 active.append(f"{f.kind}[{i}]")
                 level.append(strength)

@@ -132,7 +132,10 @@ class WarpCamera:
 
     def render(self, c_T_t: FloatArray) -> npt.NDArray[np.uint8] | None:
         """The image (H, W) uint8 for the target pose ``c_T_t`` (4, 4) in the camera frame, or
-        None when the textured plane is not wholly in front of the near plane."""
+        None when the textured plane is not wholly in front of the near plane. Afterwards
+        :attr:`drawn` is the box (x, y, w, h) [px] it drew the plane in: every pixel outside it
+        is ``BACKGROUND_GREY`` (None when it rendered nothing)."""
+        self.drawn: tuple[int, int, int, int] | None = None
         depth = (c_T_t[2, :] @ self._t_from_texel) @ self._texture_corners.T
         if np.any(depth <= self._near_m):
             return None
@@ -146,7 +149,9 @@ class WarpCamera:
         x1, y1 = min(int(hi[0]), width - 1), min(int(hi[1]), height - 1)
         image = np.full((height, width), BACKGROUND_GREY, np.uint8)
         if x0 > x1 or y0 > y1:
+            self.drawn = (0, 0, 0, 0)
             return image
+        self.drawn = (x0, y0, x1 - x0 + 1, y1 - y0 + 1)
         # the camera looks at the plate's back when the plate normal (-z_t) points away from it
         normal_c = -c_T_t[:3, 2]
         facing = float(normal_c @ c_T_t[:3, 3]) < 0.0

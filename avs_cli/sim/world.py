@@ -334,6 +334,7 @@ class World:
 
         self._build_target()
         self._warp: WarpCamera | None = None  # built on first use
+        self._drawn: tuple[int, int, int, int] | None = None  # drawn_box of the last render
         self._w_T_f_tick = -1  # the tick w_T_f() was last computed at (none yet)
         self._w_T_f = np.eye(4)
         self._tick = 0
@@ -537,8 +538,16 @@ class World:
         if self._config.camera.renderer == "warp":
             image = self.render_warp()
             if image is not None:
+                self._drawn = self._warp.drawn if self._warp is not None else None
                 return image
+        self._drawn = None
         return self.render_pybullet()
+
+    def drawn_box(self) -> tuple[int, int, int, int] | None:
+        """Where the last :meth:`render` drew (x, y, w, h) [px], every pixel outside it one grey
+        level, if the renderer knows (the warp camera does; None for pybullet's): the fault
+        layer's blur then filters near it without reading the image to find it."""
+        return self._drawn
 
     def render_warp(self) -> npt.NDArray[np.uint8] | None:
         """The warp camera's image (``avs_cli.sim.warp_camera``) at the current poses, whatever

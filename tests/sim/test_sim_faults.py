@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -338,6 +339,50 @@ def test_a_noise_free_render_is_filtered_near_the_target_only_and_exactly():
         assert (bottom - top) * (right - left) < 0.5 * image.size
         assert np.array_equal(F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg).apply(image),
                               F._filter(image, line))
+
+
+@settings(max_examples=200, deadline=None)
+@given(length_px=st.integers(2, 31), angle_deg=st.floats(-180.0, 180.0),
+       shape=st.tuples(st.integers(2, 90), st.integers(2, 90)), level=st.integers(0, 255),
+       box=st.tuples(st.floats(0, 1), st.floats(0, 1), st.floats(0, 0.6), st.floats(0, 0.6)),
+       grow=st.tuples(*[st.integers(0, 12)] * 4), seed=st.integers(0, 2**32 - 1))
+def test_a_blur_told_where_the_render_drew_is_bit_for_bit_the_whole_images_filter(
+        length_px, angle_deg, shape, level, box, grow, seed):
+    # ``drawn`` is any box holding what differs (the renderer's may be larger): the same result
+    rows, cols = shape
+    image = np.full(shape, level, np.uint8)
+    y, x = int(box[0] * (rows - 1)), int(box[1] * (cols - 1))
+    h, w = max(1, int(box[2] * rows)), max(1, int(box[3] * cols))
+    image[y:y + h, x:x + w] = np.random.default_rng(seed).integers(0, 256, image[y:y + h, x:x + w].shape)
+    x0, y0 = max(0, x - grow[0]), max(0, y - grow[1])
+    drawn = (x0, y0, min(cols, x + w + grow[2]) - x0, min(rows, y + h + grow[3]) - y0)
+    blur = F.Blur(ALWAYS, length_px=length_px, angle_deg=angle_deg)
+    expected = F._filter(image, F._line_filter(length_px, angle_deg))
+    assert np.array_equal(blur.apply(image.copy(), in_place=True, drawn=drawn), expected)
+    assert np.array_equal(blur.apply(np.full(shape, level, np.uint8), drawn=(0, 0, 0, 0)),
+                          F._filter(np.full(shape, level, np.uint8), F._line_filter(length_px, angle_deg)))
+
+
+def test_the_warp_camera_says_where_it_drew_and_the_fault_layer_blurs_from_it_exactly():
+    from avs_cli.experiment import build
+    from avs_cli.experiment.scenario import load_scenario
+    from avs_cli.sim.warp_camera import BACKGROUND_GREY
+
+    blur = F.Blur(ALWAYS, length_px=31, angle_deg=60.0)
+    with World(build.sim_config(load_scenario(PAPER_BLUR))) as paper:
+        image = paper.render()
+        x, y, w, h = paper.drawn_box()
+        outside = np.ones(image.shape, bool)
+        outside[y:y + h, x:x + w] = False
+        assert 0 < w * h < 0.5 * image.size and np.all(image[outside] == BACKGROUND_GREY)
+        injector = F.FaultInjector((blur,), 0, PERIOD_S)
+        for k in range(3):
+            seen, _ = injector.observe(k, paper, paper.render)  # the arm holds still: one image
+            assert np.array_equal(seen, F._filter(paper.render(), F._line_filter(31, 60.0)))
+    config = small_config()
+    with World(dataclasses.replace(config, camera=dataclasses.replace(config.camera, renderer="pybullet"))) as other:
+        other.render()
+        assert other.drawn_box() is None  # pybullet's renderer does not say: the blur reads the image
 
 
 def test_the_scene_side_faults_act_as_light_optics_sensor_whatever_order_they_are_listed_in():
