@@ -1,6 +1,6 @@
 """Executor speed and memory: many short closed-loop runs through the one seam.
 
-    python benchmarks/executor_speed.py [--repeats 3] [--parts abcd] [--tiny-runs 200]
+    python benchmarks/executor_speed.py [--repeats 3] [--parts abcd] [--tiny-runs 200] [--fresh | --cli]
 
 (a) 8 short runs (128x128, ``--seconds`` simulated each, figures on) through LocalExecutor
     with jobs=2 against jobs=1: wall time of the whole map, executor start included.
@@ -11,6 +11,10 @@
     last (peak by ``resource.getrusage``, current by psutil when installed): it must stay flat.
 (d) the same ``--tiny-runs`` runs on a Dask LocalCluster(2) against LocalExecutor(2), cluster
     start included: what Dask costs per run on a sweep, beside its fixed start.
+
+With ``--cli`` each map of (a) and (b) is a whole ``avs batch`` command over a sweep file of
+the same 8 runs, timed from outside as a user waits for it: the interpreter's start, the plan,
+the workers' start, the runs, the sweep figures and the index (``-q``, a fresh output folder).
 
 With ``--fresh`` each map of (a) and (b) runs in a new interpreter, as separate ``avs batch``
 commands do: every one starts its workers (and their import of the simulation) from nothing.
@@ -97,11 +101,39 @@ def fresh_map(name: str, seconds: float) -> tuple[float, float, list[float]]:
     return figures["wall_s"], figures["start_s"], figures["run_s"]
 
 
+def sweep_file(folder: Path, seconds: float) -> Path:
+    """The 8 runs of :func:`short_batch` as a sweep file (a zip over the two gains)."""
+    gains = [0.01, 0.02, 0.03, 0.05, 0.08, 0.1, 0.2, 0.3]
+    path = folder / "eight.yaml"
+    path.write_text(
+        f"sweep: eight\nbase: {PAPER}\nset:\n  camera.width_px: 128\n  camera.height_px: 128\n"
+        f"  tracker.template_px: 11\n  tracker.search_px: 6\n  tracker.min_marker_area_px: 4\n"
+        f"  duration_s: {seconds}\n  target.motions: [{{kind: translate, axis: right, amount: 0.05, "
+        f"start_s: {seconds / 4}, end_s: {seconds / 2}}}]\n  expect: []\n"
+        f"zip:\n  controller.K_a[0]: {gains}\n  controller.K_a[1]: {gains}\n")
+    return path
+
+
+CLI_ARGS = {"local1": ["-j", "1"], "local2": ["-j", "2"], "dask2": ["--executor", "dask", "-j", "2"]}
+
+
+def cli_map(name: str, seconds: float) -> tuple[float, float, list[float]]:
+    """One ``avs batch`` command of the 8 runs, wall time as its user waits (start: unknown, 0)."""
+    with tempfile.TemporaryDirectory(prefix="avs-bench-") as tmp:
+        sweep = sweep_file(Path(tmp), seconds)
+        t0 = time.perf_counter()
+        subprocess.run([str(Path(sys.executable).parent / "avs"), "batch", str(sweep), "-q", "-o",
+                        str(Path(tmp) / "out"), *CLI_ARGS[name]], check=True)
+        wall = time.perf_counter() - t0
+        rows = [json.loads(line) for line in (Path(tmp) / "out" / "runs.jsonl").read_text().splitlines()]
+    return wall, 0.0, [r["wall_s"] for r in rows]
+
+
 MAKERS = {"local1": lambda: LocalExecutor(1), "local2": lambda: LocalExecutor(2),
           "dask2": lambda: DaskExecutor(n_workers=2)}
 
 
-def part_ab(repeats: int, seconds: float, parts: str, fresh: bool = False) -> dict:
+def part_ab(repeats: int, seconds: float, parts: str, fresh: bool = False, cli: bool = False) -> dict:
     specs = short_batch(seconds)
     walls: dict[str, list[float]] = {"local1": [], "local2": [], "dask2": []}
     starts: dict[str, list[float]] = {"local1": [], "local2": [], "dask2": []}
@@ -110,7 +142,10 @@ def part_ab(repeats: int, seconds: float, parts: str, fresh: bool = False) -> di
     for r in range(repeats):
         for name in chosen:  # interleaved, so a change in the machine's load hits every variant alike
             cpu0 = client_cpu_s()
-            if fresh:
+            if cli:
+                wall, start, runs = cli_map(name, seconds)
+                cpu = float("nan")  # spent in the command
+            elif fresh:
                 wall, start, runs = fresh_map(name, seconds)
                 cpu = float("nan")  # spent in the child
             else:
@@ -185,6 +220,8 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="write the figures here too")
     parser.add_argument("--fresh", action="store_true",
                         help="(a) and (b): each map in a new interpreter, as separate avs batch commands run")
+    parser.add_argument("--cli", action="store_true",
+                        help="(a) and (b): each map a whole avs batch command, timed from outside")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # the child of --fresh: one map, figures as JSON
     args = parser.parse_args()
     if args.one:
@@ -193,7 +230,7 @@ def main() -> None:
         return
     result: dict = {}
     if "a" in args.parts or "b" in args.parts:
-        result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts, args.fresh)
+        result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts, args.fresh, args.cli)
         w = ab["walls_s"]
         print(f"\n8 runs of {args.seconds:g} s at 128x128"
               + (f" (one run's work: median {ab['run_work_s_median']:.1f} s)" if "run_work_s_median" in ab else ""))

@@ -73,8 +73,11 @@ def batch_command(
     Exit code: 0 when every run completed and every expectation holds, 1 otherwise, 2 on bad
     input, 130 when interrupted (finished runs are kept; --resume continues).
     """
+    from avs_cli.experiment.executor import make_executor, prestart
+
+    if not dry_run:
+        prestart(executor, scheduler)  # the workers' import of the simulation goes on while we plan
     from avs_cli.experiment.batch import check_folder, run_batch  # lazy: the executor pulls the simulation
-    from avs_cli.experiment.executor import make_executor
     from avs_cli.experiment.sweep import plan as make_plan
 
     plan = make_plan(targets, exclude or ())

@@ -60,8 +60,11 @@ def claims_command(
     Runs the study's sweep closed loop on the paper's target path and writes OUT/README.md
     with the table, figures, a plain verdict on the claim and the fingerprint of the code and
     inputs that made it. Run it from the repository root."""
+    from avs_cli.experiment.executor import make_executor, prestart
+
+    if not reuse:
+        prestart(executor, scheduler)  # the workers' import of the simulation goes on meanwhile
     from avs_cli.experiment.claims import make_claims_page  # lazy (see avs_cli.cli)
-    from avs_cli.experiment.executor import make_executor
 
     def finished(row: dict, counts: object) -> None:
         if not quiet:

@@ -42,7 +42,10 @@ def study_command(
     statistics and the seventh joint, each a sweep in scenarios/study/; writes OUT/README.md
     with tables (mean ± std, worst seed), figures and the fingerprint. Run it from the
     repository root."""
-    from avs_cli.experiment.executor import make_executor  # lazy (see avs_cli.cli)
+    from avs_cli.experiment.executor import make_executor, prestart  # lazy (see avs_cli.cli)
+
+    if not reuse:
+        prestart(executor, scheduler)  # the workers' import of the simulation goes on meanwhile
     from avs_cli.experiment.study import SECTIONS, make_study_page
 
     known = [s for s, _, _ in SECTIONS]

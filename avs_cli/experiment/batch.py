@@ -40,7 +40,7 @@ from xml.sax.saxutils import quoteattr
 from avs_cli import __version__
 from avs_cli.errors import OutputError
 from avs_cli.experiment import expect
-from avs_cli.experiment.executor import Executor, RunOutcome, RunSpec
+from avs_cli.experiment.executor import Executor, RunOutcome, RunSpec, side_by_side
 from avs_cli.experiment.sweep import Plan, PlannedRun, Target
 from avs_cli.logio.safe_io import atomic_path, output_error, write_atomic
 
@@ -332,56 +332,95 @@ def junit_xml(index: dict) -> str:
 # ---- figures --------------------------------------------------------------------------------
 
 
-def sweep_figures(plan: Plan, aggs: Sequence[dict], out_dir: Path) -> list[str]:
+@dataclass(frozen=True)
+class SweepFigure:
+    """One figure of :func:`sweep_figures`, as plain data (drawn in another process)."""
+
+    name: str  # its path in the batch folder
+    title: str
+    key: str  # the swept parameter on the x axis
+    log_x: bool
+    # per line: (label, x values, {metric: (means, stds)})
+    lines: tuple[tuple[str, tuple[float, ...], dict[str, tuple[tuple[float, ...], tuple[float, ...]]]], ...]
+
+
+def figure_plan(plan: Plan, aggs: Sequence[dict]) -> list[SweepFigure]:
     """For each sweep and each numeric swept parameter: the key metrics against it, mean ± std
-    over seeds (error bars), one line per combination of the other swept parameters."""
+    over seeds (error bars), one line per combination of the other swept parameters. Zipped
+    parameters move together: one figure, against the first numeric one of them."""
     made = []
     for target in plan.targets:
         mine = [a for a in aggs if a["target"] == target.name]
+        drawn_zip = False
         for key in target.swept:
             points = [a for a in mine if isinstance(a["params"].get(key), (int, float))
                       and not isinstance(a["params"].get(key), bool)]
-            if len({a["params"][key] for a in points}) < 2:
+            if len({a["params"][key] for a in points}) < 2 or (key in target.zipped and drawn_zip):
                 continue
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-
-            fig, axes = plt.subplots(1, len(FIGURE_METRICS), figsize=(4.0 * len(FIGURE_METRICS), 3.2), squeeze=False)
-            lines: dict[str, list[dict]] = {}
+            paired = target.zipped if key in target.zipped else (key,)
+            drawn_zip = drawn_zip or key in target.zipped
+            groups: dict[str, list[dict]] = {}
             for a in points:
-                rest = " ".join(f"{k.split('.')[-1]}={v}" for k, v in a["params"].items() if k != key)
+                rest = " ".join(f"{k.split('.')[-1]}={v}" for k, v in a["params"].items() if k not in paired)
                 variant = a["label"].split(" ")[0] if a["label"] and "=" not in a["label"].split(" ")[0] else ""
-                lines.setdefault(" ".join(p for p in (variant, rest) if p) or "all", []).append(a)
-            for ax, metric in zip(axes[0], FIGURE_METRICS):
-                for j, (name, members) in enumerate(sorted(lines.items())):
-                    members = sorted((m for m in members if m["metrics"].get(metric)), key=lambda m: m["params"][key])
-                    if not members:
-                        continue
-                    x = [m["params"][key] for m in members]
-                    y = [m["metrics"][metric]["mean"] for m in members]
-                    e = [m["metrics"][metric]["std"] or 0.0 for m in members]
-                    ax.errorbar(x, y, yerr=e, marker="o", ms=4, capsize=3, lw=1.0, color=f"C{j % 10}", label=name)
-                ax.set_xlabel(key)
-                ax.set_title(metric, fontsize=9)
-                ax.grid(alpha=0.3)
-                if all(v > 0 for v in (m["params"][key] for m in points)) and max(
-                        m["params"][key] for m in points) / min(m["params"][key] for m in points) >= 30:
-                    ax.set_xscale("log")
-            if len(lines) > 1:
-                axes[0, 0].legend(fontsize=7)
+                groups.setdefault(" ".join(p for p in (variant, rest) if p) or "all", []).append(a)
+            lines = []
+            for label, members in sorted(groups.items()):
+                members = sorted(members, key=lambda m: m["params"][key])
+                series = {}
+                for metric in FIGURE_METRICS:
+                    have = [m for m in members if m["metrics"].get(metric)]
+                    series[metric] = (tuple(m["params"][key] for m in have),
+                                      tuple(m["metrics"][metric]["mean"] for m in have),
+                                      tuple(m["metrics"][metric]["std"] or 0.0 for m in have))
+                lines.append((label, series))
+            xs = [m["params"][key] for m in points]
             seeds = max((a["runs"] for a in points), default=1)
-            fig.suptitle(f"{target.name}: key metrics against {key} (mean ± std over {seeds} seed(s) per point)",
-                         fontsize=10)
-            fig.tight_layout()
-            name = f"figures/{target.name}-{key.replace('[', '').replace(']', '').replace('.', '_')}.png"
-            (out_dir / "figures").mkdir(exist_ok=True)
-            with atomic_path(out_dir / name) as temp:
-                fig.savefig(temp, dpi=80)
-            plt.close(fig)
-            made.append(name)
+            made.append(SweepFigure(
+                name=f"figures/{target.name}-{key.replace('[', '').replace(']', '').replace('.', '_')}.png",
+                title=f"{target.name}: key metrics against {key}"
+                      + (f" (with {', '.join(k for k in paired if k != key)})" if len(paired) > 1 else "")
+                      + f" (mean ± std over {seeds} seed(s) per point)",
+                key=key, log_x=all(v > 0 for v in xs) and max(xs) / min(xs) >= 30,
+                lines=tuple(lines)))  # type: ignore[arg-type]
     return made
+
+
+def draw_sweep_figure(figure: SweepFigure, out_dir: Path) -> str:
+    """Draw ``figure`` into ``out_dir`` (its PNG written whole or not at all); its name."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(FIGURE_METRICS), figsize=(4.0 * len(FIGURE_METRICS), 3.2), squeeze=False)
+    for ax, metric in zip(axes[0], FIGURE_METRICS, strict=True):
+        for j, (label, series) in enumerate(figure.lines):
+            x, y, e = series[metric]
+            if x:
+                ax.errorbar(x, y, yerr=e, marker="o", ms=4, capsize=3, lw=1.0, color=f"C{j % 10}", label=label)
+        ax.set_xlabel(figure.key)
+        ax.set_title(metric, fontsize=9)
+        ax.grid(alpha=0.3)
+        if figure.log_x:
+            ax.set_xscale("log")
+    if len(figure.lines) > 1:
+        axes[0, 0].legend(fontsize=7)
+    fig.suptitle(figure.title, fontsize=10)
+    # fixed margins, not tight_layout: its extra pass over every text doubles the drawing time
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.16, top=0.84, wspace=0.25)
+    (out_dir / "figures").mkdir(exist_ok=True)
+    with atomic_path(out_dir / figure.name) as temp:
+        fig.savefig(temp, dpi=80)
+    plt.close(fig)
+    return figure.name
+
+
+def sweep_figures(plan: Plan, aggs: Sequence[dict], out_dir: Path) -> list[str]:
+    """The batch's figures (:func:`figure_plan`), drawn side by side in processes forked from
+    the workers' server, which has matplotlib imported already (``executor.side_by_side``):
+    the client neither imports it (~0.7 s) nor draws one figure after another (~0.5 s each)."""
+    return side_by_side(draw_sweep_figure, [(f, out_dir) for f in figure_plan(plan, aggs)])
 
 
 # ---- the batch ------------------------------------------------------------------------------

@@ -642,6 +642,31 @@ class DaskExecutor:
         return replace(outcome, run_dir=run_dir)
 
 
+def side_by_side(fn: Callable[..., Any], calls: Sequence[tuple], processes: int | None = None) -> list[Any]:
+    """``[fn(*args) for args in calls]``, computed in up to ``processes`` [default: the cores]
+    processes forked from the workers' server (:func:`worker_context`), which has the
+    simulation and matplotlib imported: for work after the runs, such as a batch's figures.
+    Where there is no such server (``spawn``), in this process, one after another. ``fn``
+    must be importable by name (a module's function); its exceptions come back as raised."""
+    if not calls:
+        return []
+    if start_method() != "forkserver":
+        return [fn(*args) for args in calls]
+    from concurrent.futures import ProcessPoolExecutor
+
+    count = min(len(calls), processes or os.cpu_count() or 1)
+    with ProcessPoolExecutor(count, mp_context=worker_context()) as pool:
+        return list(pool.map(fn, *zip(*calls, strict=True)))
+
+
+def prestart(kind: str, scheduler: str | None = None) -> None:
+    """Start the local workers' server now (:func:`worker_context`), if ``kind`` is local: its
+    import of the simulation (~1.5 s) then overlaps the command's own start (its imports, the
+    plan's validation, the code's hash) instead of following it. Dask starts its own."""
+    if kind == "local" and scheduler is None:
+        worker_context(start=True)
+
+
 def make_executor(kind: ExecutorKind, jobs: int | None, scheduler: str | None) -> Executor:
     """The executor the command line asks for: ``local`` with ``jobs`` processes, or ``dask``
     at ``scheduler`` (None: a LocalCluster of ``jobs`` workers [default 2]). A scheduler

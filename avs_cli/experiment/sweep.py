@@ -85,6 +85,7 @@ class Target:
     #: parameter set (group) → its aggregate expectations (the sweep's and its variant's)
     aggregates: dict[str, tuple[expect.Expectation, ...]] = field(default_factory=dict)
     swept: tuple[str, ...] = ()    # grid/zip keys, for the figures
+    zipped: tuple[str, ...] = ()   # the zip keys among them (paired: they move together)
     keys: dict[str, expect.PhaseKeys] = field(default_factory=dict)  # group → phase keys
 
 
@@ -250,7 +251,7 @@ def load_sweep(path: Path, start_index: int = 0) -> Target:
                 index += 1
     swept = tuple(k for k, _ in grid) + tuple(k for k, _ in zipped)
     return Target(path=path, name=name, kind="sweep", runs=tuple(runs), aggregates=aggregates,
-                  swept=swept, keys=keys)
+                  swept=swept, zipped=tuple(k for k, _ in zipped), keys=keys)
 
 
 def load_single(path: Path, start_index: int = 0, overrides: Sequence[str] = ()) -> Target:

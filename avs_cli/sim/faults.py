@@ -250,8 +250,8 @@ def _differing_box(image: np.ndarray, level: int) -> tuple[int, int, int, int] |
     it, where the bytes take 0.08 and a numpy scan of 8-byte words 0.034 and 0.079): the box is
     then widened to whole words, which only makes it larger."""
     rows, cols = image.shape
-    if cols % 4 or not image.flags.c_contiguous:
-        # numpy, not OpenCV: OpenCV takes an image of up to 4 pixels for a scalar
+    if cols % 4 or not image.flags.c_contiguous or image.size < 64:
+        # numpy, not OpenCV: OpenCV takes an array of up to 4 elements for a scalar
         differs = image != level
         in_rows = np.flatnonzero(differs.any(axis=1))
         if in_rows.size == 0:
