@@ -660,11 +660,16 @@ def side_by_side(fn: Callable[..., Any], calls: Sequence[tuple], processes: int 
 
 
 def prestart(kind: str, scheduler: str | None = None) -> None:
-    """Start the local workers' server now (:func:`worker_context`), if ``kind`` is local: its
-    import of the simulation (~1.5 s) then overlaps the command's own start (its imports, the
-    plan's validation, the code's hash) instead of following it. Dask starts its own."""
-    if kind == "local" and scheduler is None:
+    """Start the workers' server now (:func:`worker_context`) for local workers or a
+    LocalCluster's: its import of the simulation (~1.5 s; and of Dask for a LocalCluster)
+    then overlaps the command's own start (its imports, the plan's validation, the code's
+    hash) instead of following it. Nothing for an existing cluster (``scheduler``)."""
+    if scheduler is not None:
+        return
+    if kind == "local":
         worker_context(start=True)
+    elif kind == "dask":
+        worker_context("distributed", start=True)
 
 
 def make_executor(kind: ExecutorKind, jobs: int | None, scheduler: str | None) -> Executor:
