@@ -655,7 +655,9 @@ def side_by_side(fn: Callable[..., Any], calls: Sequence[tuple], processes: int 
     from concurrent.futures import ProcessPoolExecutor
 
     count = min(len(calls), processes or os.cpu_count() or 1)
-    with ProcessPoolExecutor(count, mp_context=worker_context()) as pool:
+    # Ctrl-C is the caller's to handle, as for the workers: the pool's processes ignore it
+    with ProcessPoolExecutor(count, mp_context=worker_context(), initializer=signal.signal,
+                             initargs=(signal.SIGINT, signal.SIG_IGN)) as pool:
         return list(pool.map(fn, *zip(*calls, strict=True)))
 
 

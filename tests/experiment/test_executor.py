@@ -283,3 +283,15 @@ def test_a_run_is_the_same_whatever_opencv_thread_count_its_worker_has(tmp_path)
     finally:
         cv2.setNumThreads(before)
     assert logs[0] == logs[1]
+
+
+def test_work_side_by_side_comes_back_in_order_from_processes_that_leave_ctrl_c_to_the_caller():
+    import signal
+
+    from avs_cli.experiment.executor import side_by_side, start_method
+
+    assert side_by_side(divmod, [(7, 2), (9, 4), (1, 1)]) == [(3, 1), (2, 1), (1, 0)]
+    assert side_by_side(divmod, []) == []
+    if start_method() == "forkserver":
+        assert side_by_side(os.getpid, [(), ()], processes=2) != [os.getpid()] * 2  # not this process
+        assert side_by_side(signal.getsignal, [(signal.SIGINT,)] * 2) == [signal.SIG_IGN] * 2
