@@ -340,8 +340,8 @@ class SweepFigure:
     title: str
     key: str  # the swept parameter on the x axis
     log_x: bool
-    # per line: (label, x values, {metric: (means, stds)})
-    lines: tuple[tuple[str, tuple[float, ...], dict[str, tuple[tuple[float, ...], tuple[float, ...]]]], ...]
+    # per line: (label, {metric: (x values, means, stds)})
+    lines: tuple[tuple[str, dict[str, tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]]], ...]
 
 
 def figure_plan(plan: Plan, aggs: Sequence[dict]) -> list[SweepFigure]:
@@ -382,7 +382,7 @@ def figure_plan(plan: Plan, aggs: Sequence[dict]) -> list[SweepFigure]:
                       + (f" (with {', '.join(k for k in paired if k != key)})" if len(paired) > 1 else "")
                       + f" (mean ± std over {seeds} seed(s) per point)",
                 key=key, log_x=all(v > 0 for v in xs) and max(xs) / min(xs) >= 30,
-                lines=tuple(lines)))  # type: ignore[arg-type]
+                lines=tuple(lines)))
     return made
 
 

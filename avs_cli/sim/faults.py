@@ -619,8 +619,10 @@ class FaultInjector:
                 self._bumped.add(i)
                 bumped = True
         image = render()
-        # where the render drew (outside it, one grey level), while the faults keep that true
-        drawn = world.drawn_box() if world is not None and hasattr(world, "drawn_box") else None
+        # where the render drew (outside it, one grey level), while the faults keep that true;
+        # only the world's own render is known to have drawn there
+        own = world is not None and getattr(render, "__self__", None) is world and hasattr(world, "drawn_box")
+        drawn = world.drawn_box() if own else None
         occluded: list[int] = []
         for i in self._order:
             f = self.faults[i]

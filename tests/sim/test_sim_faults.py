@@ -379,6 +379,10 @@ def test_the_warp_camera_says_where_it_drew_and_the_fault_layer_blurs_from_it_ex
         for k in range(3):
             seen, _ = injector.observe(k, paper, paper.render)  # the arm holds still: one image
             assert np.array_equal(seen, F._filter(paper.render(), F._line_filter(31, 60.0)))
+        # another render of the world (here: the target drawn elsewhere) is read, not trusted
+        shifted = np.roll(image, (60, -90), axis=(0, 1))
+        seen, _ = F.FaultInjector((blur,), 0, PERIOD_S).observe(0, paper, lambda: shifted.copy())
+        assert np.array_equal(seen, F._filter(shifted, F._line_filter(31, 60.0)))
     config = small_config()
     with World(dataclasses.replace(config, camera=dataclasses.replace(config.camera, renderer="pybullet"))) as other:
         other.render()
