@@ -17,11 +17,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 
+from avs_cli.cli.bench_cmd import bench_scenario
 from avs_cli.experiment.bench import benchmark
-from avs_cli.experiment.scenario import load_scenario, scenario_from_mapping
 
 FAULTS = {
     "none": "[]",
@@ -39,11 +40,7 @@ FAULTS = {
 
 def scenario(faults: str, duration_s: float, camera_noise: float):
     overrides = [f"faults={faults}"] + ([f"camera.noise_std={camera_noise}"] if camera_noise else [])
-    raw = load_scenario("scenarios/hosoda1998.yaml", overrides).model_dump(mode="json", by_alias=True)
-    raw["duration_s"] = duration_s
-    raw["target"]["motions"] = [m for m in raw["target"]["motions"] if m["end_s"] <= duration_s]
-    raw["expect"] = []
-    return scenario_from_mapping(raw, "scenarios/hosoda1998.yaml")
+    return bench_scenario(Path("scenarios/hosoda1998.yaml"), overrides, duration_s)
 
 
 def main() -> None:
@@ -51,7 +48,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--camera-noise", type=float, default=0.0, help="the scenario's camera.noise_std")
-    parser.add_argument("--only", nargs="*", help="names of FAULTS to run (besides none)")
+    parser.add_argument("--only", nargs="*", choices=[n for n in FAULTS if n != "none"],
+                        help="names of FAULTS to run (besides none)")
     parser.add_argument("--json")
     args = parser.parse_args()
     names = ["none"] + [n for n in FAULTS if n != "none" and (not args.only or n in args.only)]

@@ -12,6 +12,18 @@ from avs_cli.cli import app
 from avs_cli.cli.common import expected_errors, out
 
 
+def bench_scenario(path: Path, overrides: list[str], duration_s: float):
+    """The scenario at ``path`` with ``overrides``, cut to ``duration_s``: the motions that fit
+    in it, and no expectations (a benchmark judges nothing, and they may name phases cut off)."""
+    from avs_cli.experiment.scenario import load_scenario, scenario_from_mapping
+
+    raw = load_scenario(path, overrides).model_dump(mode="json", by_alias=True)
+    raw["duration_s"] = duration_s
+    raw["target"]["motions"] = [m for m in raw["target"]["motions"] if m["end_s"] <= duration_s]
+    raw["expect"] = []
+    return scenario_from_mapping(raw, str(path))  # validated again
+
+
 @app.command("bench")
 @expected_errors
 def bench(
@@ -26,15 +38,7 @@ def bench(
     from avs_cli.experiment.bench import (
         benchmark,  # lazy: pybullet and matplotlib (see avs_cli.cli)
     )
-    from avs_cli.experiment.scenario import load_scenario, scenario_from_mapping
-
-    full = load_scenario(scenario, set_ or [])
-    # keep the motions that fit in the benchmark's duration, then validate again
-    raw = full.model_dump(mode="json", by_alias=True)
-    raw["duration_s"] = duration
-    raw["target"]["motions"] = [m for m in raw["target"]["motions"] if m["end_s"] <= duration]
-    raw["expect"] = []  # a benchmark judges nothing (and the lines may name phases cut off here)
-    s = scenario_from_mapping(raw, str(scenario))
+    s = bench_scenario(scenario, set_ or [], duration)
     result = benchmark(s)
     table = Table(
         title=f"avs bench {s.name} ({result['image']}, {result['renderer']} renderer, {result['ticks']} ticks)"
