@@ -146,8 +146,22 @@ _AFFINE_SIZE: Final = 4
 
 @cache
 def typestore() -> Typestore:
-    """The ROS 2 Humble type store with foxglove_msgs and avs_msgs registered (built once;
-    never mutated after)."""
+    """The type store of every type an avs log uses (:data:`~.msgs.LOG_MSGS`; built once,
+    never mutated after). Its standard types have the field definitions and RIHS01 hashes of
+    ROS 2 Humble's (a test compares them), but it is built from their ~25 definitions in ~50
+    ms, where importing Humble's whole store of 150 types takes 0.1-0.3 s at every run's start."""
+    store = get_typestore(Stores.EMPTY)
+    types: dict = {}
+    for typename, text in msgs.LOG_MSGS.items():
+        types.update(get_types_from_msg(text, typename))
+    store.register(types)
+    return store
+
+
+@cache
+def humble_typestore() -> Typestore:
+    """ROS 2 Humble's whole type store with foxglove_msgs and avs_msgs registered: decodes a
+    standard type that no avs log uses (:func:`deserialize`)."""
     store = get_typestore(Stores.ROS2_HUMBLE)
     for typename, text in {**msgs.FOXGLOVE_MSGS, **msgs.OWN_MSGS}.items():
         store.register(get_types_from_msg(text, typename))
@@ -751,8 +765,9 @@ def cdr_decoder() -> unwire.MessageDecoder:
 def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
     """A message object (a rosbags dataclass generated from the definition: its fields are
     attributes by name) from CDR bytes; LogError if they don't decode."""
+    store = typestore() if msgtype in msgs.LOG_MSGS else humble_typestore()
     try:
-        return typestore().deserialize_cdr(data, msgtype)
+        return store.deserialize_cdr(data, msgtype)
     except Exception as error:  # rosbags raises plain struct/index/value errors on bad bytes
         raise LogError(f"cannot decode a {msgtype} message: {error}") from error
 
