@@ -54,3 +54,61 @@ def test_a_page_rebuilt_from_runs_of_other_code_carries_that_codes_fingerprint(t
     page.parent.mkdir(parents=True)
     page.write_text(stamp([Path("in.yaml")], tmp_path, "avs study", batches=[batch]).line() + "\n")
     assert "is stale" in stale_pages(tmp_path / "results", tmp_path)[0]
+
+
+def _docstring_lines_by_full_walk(tree):
+    """The reference: every node visited (what the statement walk must agree with)."""
+    import ast
+
+    lines = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            value = first.value if isinstance(first, ast.Expr) else None
+            if isinstance(value, ast.Constant) and isinstance(value.value, str):
+                lines.update(range(first.lineno, (first.end_lineno or first.lineno) + 1))
+    return lines
+
+
+def test_the_docstring_walk_finds_what_a_walk_over_every_node_finds():
+    import ast
+
+    from avs_cli.experiment.fingerprint import _docstring_lines
+
+    nested = '''"""Module."""
+if True:
+    def a():
+        """In an if."""
+else:
+    class B:
+        """In an else."""
+        async def c(self):
+            """A method."""
+try:
+    def d():
+        "In a try."
+        def e():
+            """Nested."""
+except ValueError:
+    def f():
+        """In a handler."""
+finally:
+    def g():
+        """In finally."""
+with open("x") as h:
+    for i in range(2):
+        while False:
+            def k():
+                """In loops."""
+match 1:
+    case 1:
+        def m():
+            """In a case."""
+x = lambda: """not a docstring"""
+'''
+    tree = ast.parse(nested)
+    assert _docstring_lines(tree) == _docstring_lines_by_full_walk(tree)
+    assert len(_docstring_lines(tree)) == 10  # the lambda's string is not one
+    for path in sorted((ROOT / "avs_cli").rglob("*.py")) + sorted((ROOT / "tests").rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        assert _docstring_lines(tree) == _docstring_lines_by_full_walk(tree), path

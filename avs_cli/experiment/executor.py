@@ -662,16 +662,20 @@ def side_by_side(fn: Callable[..., Any], calls: Sequence[tuple], processes: int 
 
 
 def prestart(kind: str, scheduler: str | None = None) -> None:
-    """Start the workers' server now (:func:`worker_context`) for local workers or a
-    LocalCluster's: its import of the simulation (~1.5 s; and of Dask for a LocalCluster)
-    then overlaps the command's own start (its imports, the plan's validation, the code's
-    hash) instead of following it. Nothing for an existing cluster (``scheduler``)."""
-    if scheduler is not None:
-        return
-    if kind == "local":
+    """What a many-run command can do before it plans. Start the workers' server now
+    (:func:`worker_context`) for local workers or a LocalCluster's: its import of the
+    simulation (~1.5 s; and of Dask for a LocalCluster) then overlaps the command's own start
+    (its imports, the plan's validation) instead of following it. Nothing starts for an
+    existing cluster (``scheduler``). Then take the code's hash that the batch records
+    (``fingerprint.code_hash``, ~0.25 s, kept for the process) while that server imports,
+    rather than while the workers, ready, wait for their first run."""
+    if scheduler is None and kind == "local":
         worker_context(start=True)
-    elif kind == "dask":
+    elif scheduler is None and kind == "dask":
         worker_context("distributed", start=True)
+    from avs_cli.experiment.fingerprint import code_hash
+
+    code_hash()
 
 
 def make_executor(kind: ExecutorKind, jobs: int | None, scheduler: str | None) -> Executor:
