@@ -86,8 +86,9 @@ DASK_LOCAL_WORKERS = 2
 #: measured the profiler's cost; a cluster of one's own takes the same keys in its Dask config)
 LOCAL_CLUSTER_CONFIG: dict[str, object] = {"distributed.worker.profile.enabled": False,
                                            "distributed.admin.tick.interval": "500ms"}
-#: the module a LocalCluster's workers import on start (the simulation and the servo pipeline)
-WORKER_PRELOAD = "avs_cli.experiment.run"
+#: the module every worker has imported before its first run (the simulation, the servo
+#: pipeline, and their first-use costs paid: :mod:`avs_cli.experiment.worker_preload`)
+WORKER_PRELOAD = "avs_cli.experiment.worker_preload"
 #: seconds a worker gets to exit after being asked to, before it is killed
 _STOP_GRACE_S = 2.0
 #: longest wait for any event, so a Ctrl-C is served promptly however the wait is implemented
@@ -242,9 +243,11 @@ def _worker_main(conn: Connection, cv_threads: int) -> None:
     # ignored should it come anyway
     os.setpgrp()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import importlib
+
     import cv2
 
-    import avs_cli.experiment.run  # noqa: F401 - pay for pybullet, OpenCV, matplotlib before the first run
+    importlib.import_module(WORKER_PRELOAD)  # imported already where forked from the server
 
     cv2.setNumThreads(cv_threads)
 

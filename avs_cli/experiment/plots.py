@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
@@ -49,6 +50,16 @@ def _save(fig, path: Path) -> Path:
         fig.savefig(temp, dpi=110)
     plt.close(fig)
     return path
+
+
+def warm_up() -> None:
+    """Draw a tiny figure into memory: matplotlib's font look-up and its mathtext parser
+    (built on the first label with ``$...$``, ~0.2 s) are then ready for every figure after,
+    in this process and in those forked from it."""
+    fig = plt.figure(figsize=(1.0, 1.0))
+    fig.text(0.1, 0.5, r"$d_x$ $\lambda$ $\phi$ [px]")
+    fig.savefig(io.BytesIO(), dpi=20, format="png")
+    plt.close(fig)
 
 
 def _affine_axes(traces: dict[str, Trace], scenario: Scenario, title: str) -> plt.Figure:

@@ -261,6 +261,17 @@ def test_workers_start_from_a_server_that_has_the_simulation_imported():
         assert WORKER_PRELOAD in preload
 
 
+def test_the_preload_pays_the_first_runs_first_use_costs():
+    # in a fresh interpreter: importing the preload builds the log's type store and
+    # matplotlib's mathtext parser, which the first run would otherwise build
+    script = ("import matplotlib.mathtext as m, avs_cli.logio.convert as c; "
+              "before = (m.MathTextParser._parser is None, c.typestore.cache_info().currsize); "
+              "import avs_cli.experiment.worker_preload; "
+              "print(before, (m.MathTextParser._parser is None, c.typestore.cache_info().currsize))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "(True, 0) (False, 1)"
+
+
 def test_a_run_is_the_same_whatever_opencv_thread_count_its_worker_has(tmp_path):
     # workers run OpenCV on their share of the cores; `avs run` on all of them: same log
     import cv2

@@ -1,0 +1,22 @@
+"""What a worker process has loaded and built before its first run: the executors' preload.
+
+The local workers' server (``executor.worker_context``) imports this module once and forks
+every worker from it, and a LocalCluster's workers import it on start; either way each run
+then starts with the first-use costs already paid, in one process for all workers instead
+of in every worker's first run (~0.3 s each, ``benchmarks/executor_speed.py``):
+
+- the simulation, the servo pipeline, the log writers and matplotlib (``experiment.run``);
+- the log's type store (its ~25 definitions parsed);
+- matplotlib's font look-up and its mathtext parser (the figures' axis labels use both).
+
+Nothing here changes what a run computes or writes.
+"""
+
+from __future__ import annotations
+
+import avs_cli.experiment.run  # noqa: F401 - pybullet, OpenCV, matplotlib, the pipeline
+from avs_cli.experiment.plots import warm_up
+from avs_cli.logio.convert import typestore
+
+typestore()
+warm_up()
