@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import subprocess
@@ -117,13 +118,18 @@ def sweep_file(folder: Path, seconds: float) -> Path:
 CLI_ARGS = {"local1": ["-j", "1"], "local2": ["-j", "2"], "dask2": ["--executor", "dask", "-j", "2"]}
 
 
-def cli_map(name: str, seconds: float) -> tuple[float, float, list[float]]:
-    """One ``avs batch`` command of the 8 runs, wall time as its user waits (start: unknown, 0)."""
+def cli_map(name: str, seconds: float, tree: Path | None = None) -> tuple[float, float, list[float]]:
+    """One ``avs batch`` command of the 8 runs, wall time as its user waits (start: unknown, 0);
+    ``tree``: a folder holding another ``avs_cli``, first on the command's ``PYTHONPATH`` (its
+    workers inherit it)."""
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
     with tempfile.TemporaryDirectory(prefix="avs-bench-") as tmp:
         sweep = sweep_file(Path(tmp), seconds)
         t0 = time.perf_counter()
         subprocess.run([str(Path(sys.executable).parent / "avs"), "batch", str(sweep), "-q", "-o",
-                        str(Path(tmp) / "out"), *CLI_ARGS[name]], check=True)
+                        str(Path(tmp) / "out"), *CLI_ARGS[name]], check=True, env=env)
         wall = time.perf_counter() - t0
         rows = [json.loads(line) for line in (Path(tmp) / "out" / "runs.jsonl").read_text().splitlines()]
     return wall, 0.0, [r["wall_s"] for r in rows]
@@ -133,17 +139,21 @@ MAKERS = {"local1": lambda: LocalExecutor(1), "local2": lambda: LocalExecutor(2)
           "dask2": lambda: DaskExecutor(n_workers=2)}
 
 
-def part_ab(repeats: int, seconds: float, parts: str, fresh: bool = False, cli: bool = False) -> dict:
+def part_ab(repeats: int, seconds: float, parts: str, fresh: bool = False, cli: bool = False,
+            against: Path | None = None) -> dict:
     specs = short_batch(seconds)
-    walls: dict[str, list[float]] = {"local1": [], "local2": [], "dask2": []}
-    starts: dict[str, list[float]] = {"local1": [], "local2": [], "dask2": []}
-    run_s: list[float] = []
     chosen = (["local1"] if "a" in parts else []) + ["local2"] + (["dask2"] if "b" in parts else [])
+    if against is not None:  # each variant with the other tree too, interleaved
+        chosen = [v for name in chosen for v in (name, f"against:{name}")]
+    walls: dict[str, list[float]] = {name: [] for name in ("local1", "local2", "dask2", *chosen)}
+    starts: dict[str, list[float]] = {name: [] for name in walls}
+    run_s: list[float] = []
     for r in range(repeats):
         for name in chosen:  # interleaved, so a change in the machine's load hits every variant alike
             cpu0 = client_cpu_s()
             if cli:
-                wall, start, runs = cli_map(name, seconds)
+                base = name.removeprefix("against:")
+                wall, start, runs = cli_map(base, seconds, against if base != name else None)
                 cpu = float("nan")  # spent in the command
             elif fresh:
                 wall, start, runs = fresh_map(name, seconds)
@@ -222,6 +232,9 @@ def main() -> None:
                         help="(a) and (b): each map in a new interpreter, as separate avs batch commands run")
     parser.add_argument("--cli", action="store_true",
                         help="(a) and (b): each map a whole avs batch command, timed from outside")
+    parser.add_argument("--against", type=Path,
+                        help="with --cli: a folder holding another avs_cli (e.g. git archive REV avs_cli | "
+                             "tar -x -C DIR), each command run with it too, interleaved")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # the child of --fresh: one map, figures as JSON
     args = parser.parse_args()
     if args.one:
@@ -230,7 +243,10 @@ def main() -> None:
         return
     result: dict = {}
     if "a" in args.parts or "b" in args.parts:
-        result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts, args.fresh, args.cli)
+        if args.against is not None and not args.cli:
+            parser.error("--against needs --cli")
+        result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts, args.fresh, args.cli,
+                                    None if args.against is None else args.against.resolve())
         w = ab["walls_s"]
         print(f"\n8 runs of {args.seconds:g} s at 128x128"
               + (f" (one run's work: median {ab['run_work_s_median']:.1f} s)" if "run_work_s_median" in ab else ""))
@@ -245,6 +261,16 @@ def main() -> None:
         if w["dask2"]:
             print(f"  (b) dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}"
                   f" (within a repeat: {paired(w['dask2'], w['local2'])})")
+        if args.against is not None:
+            for name in ("local1", "local2", "dask2"):
+                if w.get(f"against:{name}"):
+                    print(f"  against {args.against}: {name}: {median_range(w[f'against:{name}'])}; "
+                          f"this tree / against: {paired(w[name], w[f'against:{name}'])}")
+            a = {name: w.get(f"against:{name}") for name in ("local1", "local2", "dask2")}
+            if a["local1"]:
+                print(f"  against: (a) jobs=2 / jobs=1: {paired(a['local2'], a['local1'])}")
+            if a["dask2"]:
+                print(f"  against: (b) dask(2) / local(2): {paired(a['dask2'], a['local2'])}")
     if "c" in args.parts:
         result["c"] = part_c(args.tiny_runs)
     if "d" in args.parts:
