@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import shutil
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -25,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from avs_cli.errors import OutputError, ScenarioError
-from avs_cli.experiment.study_findings import findings_json, findings_section, metric_value
+from avs_cli.experiment.study_findings import findings_json, findings_section, finite, mean_std, metric_value, number
 from avs_cli.experiment.study_metrics import RETURN_FRACTION
 from avs_cli.logio.safe_io import atomic_path, write_atomic
 
@@ -130,30 +129,17 @@ def reduce_plan(plan: Any, stem_of: Callable[[Any], str]) -> Any:
 # ---- reading the runs -----------------------------------------------------------------------
 
 
-#: below this (relative to the largest value of a cell, or absolutely) a number is round-off
-DUST = 1e-12
-
-
-def _num(value: float, digits: int = 3) -> str:
-    """``value`` to ``digits`` significant digits; round-off (|value| < DUST) as 0."""
-    return f"{0.0 if abs(value) < DUST else value:.{digits}g}"
-
-
 def _cell(values: Sequence[Any], worst: str, digits: int = 3) -> str:
-    nums = [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)
-            and math.isfinite(float(v))]
+    nums = finite(values)
     if not nums:
         return "–"
     missing = len(values) - len(nums)
     if len(nums) == 1:
-        text = _num(nums[0], digits)
+        text = number(nums[0], digits)
     else:
+        mean, spread = mean_std(nums)
         w = max(nums) if worst == "max" else min(nums)
-        scale = max(abs(v) for v in nums)
-        spread = float(np.std(nums))
-        # equal values give a std of round-off (8.9e-16 for ten 6.3s): printed as the 0 it is
-        spread = 0.0 if spread <= DUST * scale else spread
-        text = f"{_num(float(np.mean(nums)), digits)} ± {_num(spread, digits)} ({_num(w, digits)})"
+        text = f"{number(mean, digits)} ± {number(spread, digits)} ({number(w, digits)})"
     return text + (f" [{missing} none]" if missing else "")
 
 

@@ -45,12 +45,31 @@ class Stat:
 
     def text(self, unit: str = "") -> str:
         if self.n == 1:
-            return f"{_g(self.mean)}{unit}"
-        return f"{_g(self.mean)} ± {_g(self.std)}{unit} (worst {_g(self.worst)})"
+            return f"{number(self.mean)}{unit}"
+        return f"{number(self.mean)} ± {number(self.std)}{unit} (worst {number(self.worst)})"
 
 
-def _g(v: float) -> str:
-    return f"{0.0 if abs(v) < 1e-12 else v:.3g}"
+#: round-off: a printed |value| below it is 0, and so is a spread below it times the values' scale
+DUST = 1e-12
+
+
+def number(v: float, digits: int = 3) -> str:
+    """``v`` to ``digits`` significant digits; round-off (|v| < DUST) as 0."""
+    return f"{0.0 if abs(v) < DUST else v:.{digits}g}"
+
+
+def finite(values: Sequence[Any]) -> list[float]:
+    """The finite numbers among ``values`` (None, booleans, NaN and inf left out)."""
+    return [float(v) for v in values
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))]
+
+
+def mean_std(vals: Sequence[float]) -> tuple[float, float]:
+    """Mean and (population) standard deviation of ``vals`` (not empty); a std of round-off, as
+    equal values give (8.9e-16 for ten 6.3s), is the 0 it is."""
+    mean = sum(vals) / len(vals)
+    std = math.sqrt(sum((v - mean) ** 2 for v in vals) / len(vals))
+    return mean, (0.0 if std <= DUST * max(abs(v) for v in vals) else std)
 
 
 def metric_value(summary: dict | None, name: str) -> Any:
@@ -66,13 +85,10 @@ def metric_value(summary: dict | None, name: str) -> Any:
 
 def stat(group: Group, metric: str, worst: str = "max") -> Stat | None:
     _, rows, sums = group
-    vals = [float(v) for v in (metric_value(s, metric) for s in sums)
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))]
+    vals = finite([metric_value(s, metric) for s in sums])
     if not vals:
         return None
-    mean = sum(vals) / len(vals)
-    std = math.sqrt(sum((v - mean) ** 2 for v in vals) / len(vals))
-    std = 0.0 if std <= 1e-12 * max(abs(v) for v in vals) else std
+    mean, std = mean_std(vals)
     completed = sum(1 for r in rows if r.get("outcome") == "completed")
     return Stat(mean, std, max(vals) if worst == "max" else min(vals), len(vals), len(rows), completed)
 
