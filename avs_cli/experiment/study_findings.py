@@ -168,15 +168,19 @@ def claim_cases(sections: Mapping[str, Sequence[Group]]) -> list[Case]:
 
 
 def _versus(groups: Sequence[Group], a: str, b: str, metric: str, what: str,
-            lower: str, higher: str, same: str, unit: str = "") -> str | None:
-    ga, gb = find(groups, a), find(groups, b)
+            lower: str, higher: str, same: str, unit: str = "", params: Sequence[str] = (),
+            names: tuple[str, str] | None = None) -> str | None:
+    """One finding: variant ``a`` against ``b`` (each with the sweep's ``params``) on
+    ``metric``, in a sentence naming them ``names`` (default: their labels)."""
+    ga, gb = find(groups, a, *params), find(groups, b, *params)
     if ga is None or gb is None:
         return None
     sa, sb = stat(ga, metric), stat(gb, metric)
     if sa is None or sb is None:
         return None
     verdict = {"lower": lower, "higher": higher, "same": same}[reading(sa, sb)]
-    return f"{what}: {a} {sa.text(unit)} against {b} {sb.text(unit)}: {verdict}"
+    name_a, name_b = names or (a, b)
+    return f"{what}: {name_a} {sa.text(unit)} against {name_b} {sb.text(unit)}: {verdict}"
 
 
 def other_findings(sections: Mapping[str, Sequence[Group]]) -> list[str]:
@@ -194,13 +198,10 @@ def other_findings(sections: Mapping[str, Sequence[Group]]) -> list[str]:
                        SAME, " px"))
     base = sections.get("baselines", ())
     for guards in ("rate_limit=0.25 null_damping=5.0", "rate_limit=0.0 null_damping=0.0"):
-        go = find(base, "oracle K_x=0.1 (ground truth)", *guards.split())
-        g14 = find(base, "eq14 paper gains", *guards.split())
-        if go and g14 and (so := stat(go, PEAK)) and (s14 := stat(g14, PEAK)):
-            better = {"lower": "the reference tracks better", "higher": "the reference tracks worse",
-                      "same": SAME}[reading(so, s14)]
-            out.append(f"Paper path, {guards.replace(' ', ', ')}: the calibrated reference (true J_x) "
-                       f"{so.text(' px')} against eq. (14) {s14.text(' px')} peak point error: {better}")
+        out.append(_versus(base, "oracle K_x=0.1 (ground truth)", "eq14 paper gains", PEAK,
+                           f"Paper path, {guards.replace(' ', ', ')}, peak point error",
+                           "the reference tracks better", "the reference tracks worse", SAME, " px",
+                           params=guards.split(), names=("the calibrated reference (true J_x)", "eq. (14)")))
     null = sections.get("nullspace", ())
     shares = [(mu, stat(g, NULL_SHARE)) for mu in ("0", "5", "100")
               if (g := find(null, f"eq14 mu={mu}")) is not None]
