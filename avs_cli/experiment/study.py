@@ -284,9 +284,7 @@ def adaptation_figure(groups: Sequence[tuple[str, list[dict], list[dict | None]]
         ax.set_xlabel("phase end [s]")
         ax.set_ylabel(ylabel)
         ax.set_yscale(scale)
-        if field_name == "gain_eig_end":
-            ax.axhline(1.0, color="k", lw=0.8, ls="--")
-        elif field_name == "lambda_row_ratio":
+        if field_name in ("gain_eig_end", "lambda_row_ratio"):  # 1: Ĵ right in that respect
             ax.axhline(1.0, color="k", lw=0.8, ls="--")
     axes[0].legend(fontsize=6)
     fig.suptitle("4. Adaptation: how Ĵ approaches J (the log's truth), at each phase's end; "
