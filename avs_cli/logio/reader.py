@@ -28,7 +28,6 @@ import io
 import os
 import struct
 import warnings
-import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +46,7 @@ from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError, LogWarning
 from avs_cli.logio import bag_reader, ros1_recover
 from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
+from avs_cli.logio.checksum import crc32
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
     SCENE_TOPICS,
@@ -184,7 +184,7 @@ class _RecordScan:
         """
         f = self.file
         f.seek(0)
-        crc = zlib.crc32(f.read(len(MAGIC)))
+        crc = crc32(f.read(len(MAGIC)))
         position = len(MAGIC)
         chunk_index = -1
         while position + _PREFIX.size <= self.size:
@@ -208,13 +208,13 @@ class _RecordScan:
                 chunk_index += 1
             if (opcode == Opcode.CHUNK and not open_chunks) or opcode not in _PARSED:
                 if open_chunks:
-                    crc = zlib.crc32(f.read(length), zlib.crc32(prefix, crc))
+                    crc = crc32(f.read(length), crc32(prefix, crc))
                 else:
                     f.seek(length, io.SEEK_CUR)
                 continue
             body = f.read(length)
             if open_chunks:
-                crc = zlib.crc32(body, zlib.crc32(prefix, crc))
+                crc = crc32(body, crc32(prefix, crc))
             if opcode == Opcode.CHUNK:
                 if self.first_ns is None and len(body) >= 8:
                     (self.first_ns,) = struct.unpack_from("<Q", body, 0)
@@ -377,7 +377,7 @@ def _chunk_records(body: bytes) -> list[object]:
         raise corrupt(f"does not decompress ({compression}: {error})") from None
     if len(data) != uncompressed_size:
         raise corrupt(f"decompresses to {len(data)} bytes, not {uncompressed_size}")
-    if crc != 0 and zlib.crc32(data) != crc:
+    if crc != 0 and crc32(data) != crc:
         raise corrupt("failed its CRC")
     view = memoryview(data)
     records: list[object] = []
