@@ -67,3 +67,15 @@ def test_spawn_without_a_display_fails_at_once_with_one_line(tiny_logs, monkeypa
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     line = one_line_error(runner.invoke(app, ["replay", str(tiny_logs("eq14")), "--spawn"]))
     assert "display" in line and "DISPLAY" in line
+
+
+def test_the_image_column_is_the_array_reruns_own_conversion_makes():
+    import rerun as rr
+
+    from avs_cli.experiment.rerun_columns import image_buffers
+
+    for images in (np.random.default_rng(3).integers(0, 256, (5, 12 * 7), dtype=np.uint8),
+                   np.random.default_rng(4).integers(0, 256, (3, 64 * 64), dtype=np.uint8)[:, ::2]):  # strided
+        ours = image_buffers(rr, images)
+        theirs = rr.components.ImageBufferBatch(images).as_arrow_array()
+        assert ours.type == theirs.type and ours.equals(theirs)
