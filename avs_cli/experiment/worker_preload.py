@@ -3,7 +3,8 @@
 The local workers' server (``executor.worker_context``) imports this module once and forks
 every worker from it, and a LocalCluster's workers import it on start; either way each run
 then starts with the first-use costs already paid, in one process for all workers instead
-of in every worker's first run (~0.3 s each, ``benchmarks/executor_speed.py``):
+of in every worker's first run (~0.35 s of it, measured 15 Dec: a local or Dask worker's first
+run took 2.0-2.25 s against 1.6-1.9 s for the runs after it):
 
 - the simulation, the servo pipeline, the log writers and matplotlib (``experiment.run``);
 - the log's type store (its ~25 definitions parsed);
