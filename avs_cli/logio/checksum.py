@@ -11,10 +11,9 @@ from __future__ import annotations
 import zlib
 from collections.abc import Callable
 
-try:
-    from isal.isal_zlib import crc32 as _isal_crc32
-except ImportError:  # pragma: no cover - isal is a dependency; this keeps a broken install reading
-    _isal_crc32 = None
-
 #: crc32(data, value=0) -> int, as ``zlib.crc32``
-crc32: Callable[..., int] = _isal_crc32 if _isal_crc32 is not None else zlib.crc32
+crc32: Callable[..., int]
+try:
+    from isal.isal_zlib import crc32
+except ImportError:  # pragma: no cover - isal is a dependency; this keeps a broken install reading
+    crc32 = zlib.crc32
