@@ -51,7 +51,7 @@ def test_a_standard_type_no_log_uses_still_decodes():
     assert convert.deserialize(data, "std_msgs/msg/Bool").data is True
 
 
-def test_writing_a_log_does_not_import_humbles_whole_store(tmp_path):
+def test_building_the_logs_type_store_does_not_import_humbles_whole_store():
     script = ("import sys; from avs_cli.logio import convert; convert.typestore(); "
               "print('rosbags.typesys.stores.ros2_humble' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
