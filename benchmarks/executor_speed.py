@@ -245,6 +245,9 @@ def main() -> None:
     if "a" in args.parts or "b" in args.parts:
         if args.against is not None and not args.cli:
             parser.error("--against needs --cli")
+        if args.against is not None and not (args.against / "avs_cli" / "__init__.py").is_file():
+            # else the commands would import this tree's avs_cli and compare it with itself
+            parser.error(f"--against {args.against}: no avs_cli package in it")
         result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts, args.fresh, args.cli,
                                     None if args.against is None else args.against.resolve())
         w = ab["walls_s"]
