@@ -50,18 +50,25 @@ def _tolerance(scenario: Scenario, feature: int) -> float:
 RUN_MARGINS_IN = {"left": 1.0, "right": 0.2, "top": 0.5, "bottom": 0.6}
 
 
-def _fixed_margins(fig, hspace: float = 0.2) -> None:
+#: the space between the affine figure's four rows (they share the time axis)
+AFFINE_HSPACE = 0.12
+
+
+def _fixed_margins(fig, hspace: float) -> None:
     width, height = fig.get_size_inches()
     m = RUN_MARGINS_IN
     fig.subplots_adjust(left=m["left"] / width, right=1.0 - m["right"] / width,
                         bottom=m["bottom"] / height, top=1.0 - m["top"] / height, hspace=hspace)
 
 
-def _save(fig, path: Path, *, fixed: bool = False) -> Path:
-    """Write ``fig`` to ``path`` (whole or not at all) and close it; ``fixed``: its margins are
-    set already (:func:`_fixed_margins`), else tight_layout places them."""
-    if not fixed:
+def _save(fig, path: Path, *, hspace: float | None = None) -> Path:
+    """Write ``fig`` to ``path`` (whole or not at all) and close it. ``hspace`` (a run's
+    figures): the fixed margins of :func:`_fixed_margins` with that space between rows; None:
+    tight_layout places them."""
+    if hspace is None:
         fig.tight_layout()
+    else:
+        _fixed_margins(fig, hspace)
     with atomic_path(path) as temp:  # a reader never sees half a PNG
         fig.savefig(temp, dpi=110)
     plt.close(fig)
@@ -99,20 +106,19 @@ def _affine_axes(traces: dict[str, Trace], scenario: Scenario, title: str) -> pl
         axes[0].legend(fontsize=7, loc="upper right", ncol=2)
     axes[-1].set_xlabel("time [s] (coloured: target motions; grey band: the 'back' tolerance)")
     fig.suptitle(title)
-    _fixed_margins(fig, hspace=0.12)
     return fig
 
 
 def affine_figure(trace: Trace, scenario: Scenario, path: Path, title: str | None = None) -> Path:
     """affine.png: the paper's Figures 9-12 in one."""
     title = title or f"{scenario.name}: affine image features (cf. the paper's Figs. 9-12)"
-    return _save(_affine_axes({scenario.name: trace}, scenario, title), path, fixed=True)
+    return _save(_affine_axes({scenario.name: trace}, scenario, title), path, hspace=AFFINE_HSPACE)
 
 
 def overlay_figure(traces: dict[str, Trace], scenario: Scenario, path: Path, title: str | None = None) -> Path:
     """d_x, d_y, λ, φ of several runs (label → trace) on shared axes (avs compare)."""
     return _save(_affine_axes(traces, scenario, title or f"{scenario.name}: affine features, all gain sets"), path,
-                 fixed=True)
+                 hspace=AFFINE_HSPACE)
 
 
 def points_figure(trace: Trace, scenario: Scenario, path: Path, title: str | None = None) -> Path:
@@ -129,8 +135,7 @@ def points_figure(trace: Trace, scenario: Scenario, path: Path, title: str | Non
     ax.grid(alpha=0.3)
     ax.legend(ncol=5, fontsize=8, loc="upper right")
     fig.suptitle(title or f"{scenario.name}: image-point error")
-    _fixed_margins(fig)
-    return _save(fig, path, fixed=True)
+    return _save(fig, path, hspace=0.2)
 
 
 def command_overlay_figure(t_s, recorded, counterfactual: dict, joints, scenario: Scenario, path: Path,

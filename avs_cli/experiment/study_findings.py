@@ -65,10 +65,13 @@ def finite(values: Sequence[Any]) -> list[float]:
 
 
 def mean_std(vals: Sequence[float]) -> tuple[float, float]:
-    """Mean and (population) standard deviation of ``vals`` (not empty); a std of round-off, as
-    equal values give (8.9e-16 for ten 6.3s), is the 0 it is."""
-    mean = sum(vals) / len(vals)
-    std = math.sqrt(sum((v - mean) ** 2 for v in vals) / len(vals))
+    """Mean and (population) standard deviation of the finite ``vals`` (not empty), as a
+    batch's aggregates take them (``expect.aggregate``); a std of round-off, as equal values
+    give (8.9e-16 for ten 6.3s), is the 0 it is."""
+    from avs_cli.experiment import expect
+
+    mean, std = expect.aggregate(vals, "mean"), expect.aggregate(vals, "std")
+    assert mean is not None and std is not None  # finite and not empty
     return mean, (0.0 if std <= DUST * max(abs(v) for v in vals) else std)
 
 
