@@ -100,6 +100,9 @@ from avs_cli.cli import (  # noqa: E402,F401  (registers the commands)
 
 
 def main() -> None:
+    from avs_cli.cli.early_workers import start_early
+
+    start_early(sys.argv[1:])  # a many-run command's workers import while typer parses
     try:
         app(standalone_mode=True)
     except AvsError as exc:

@@ -19,6 +19,7 @@ from avs_cli.experiment.executor import (
     check_specs,
     execute,
     make_executor,
+    start_method,
 )
 from avs_cli.experiment.scenario import apply_override, load_raw
 from avs_cli.experiment.verdicts import VERDICTS
@@ -259,6 +260,44 @@ def test_workers_start_from_a_server_that_has_the_simulation_imported():
         if preload is None:
             pytest.skip("this Python's forkserver does not show its preload list")
         assert WORKER_PRELOAD in preload
+
+
+SERVER_EXITS = """
+import multiprocessing.forkserver as forkserver, os, sys, time
+from avs_cli.experiment.executor import worker_context
+context = worker_context("marker_at_exit", start=True)
+child = context.Process(target=os.getpid)  # forked once the server has imported its preload
+child.start()
+child.join()
+print(forkserver._forkserver._forkserver_pid)
+"""
+
+
+@pytest.mark.skipif(start_method() != "forkserver", reason="only a forkserver has a server to exit")
+def test_the_workers_server_exits_without_a_teardown(tmp_path):
+    # a module of the server's preload before SERVER_EXIT registers an exit handler that leaves
+    # a file; the server's exit (its client gone) must end the process before that handler runs
+    marker = tmp_path / "teardown-ran"
+    (tmp_path / "marker_at_exit.py").write_text(
+        f"import atexit, pathlib\natexit.register(pathlib.Path({str(marker)!r}).write_text, 'ran')\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    done = subprocess.run([sys.executable, "-c", SERVER_EXITS], capture_output=True, text=True, timeout=120,
+                          env=env, check=True)  # returns at the pipes' end: the server has exited
+    server = int(done.stdout.strip())
+    deadline = time.monotonic() + 30
+    while Path(f"/proc/{server}").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not Path(f"/proc/{server}").exists(), "the server did not exit with its client"
+    assert not marker.exists(), "the server ran its exit handlers (its teardown) instead of ending at once"
+
+
+def test_the_servers_exit_is_imported_by_the_server_only():
+    from avs_cli.experiment.executor import SERVER_EXIT
+
+    assert SERVER_EXIT not in sys.modules  # this process is a client: importing it would end it at exit
+    source = (Path(__file__).resolve().parents[2] / "avs_cli").rglob("*.py")
+    mentions = [p.name for p in source if SERVER_EXIT.rsplit(".", 1)[1] in p.read_text()]
+    assert sorted(mentions) == ["executor.py"], mentions
 
 
 def test_the_preload_pays_the_first_runs_first_use_costs():
