@@ -1,6 +1,6 @@
 """Executor speed and memory: many short closed-loop runs through the one seam.
 
-    python benchmarks/executor_speed.py [--repeats 3] [--parts abcd] [--tiny-runs 200] [--fresh | --cli]
+    python benchmarks/executor_speed.py [--repeats 3] [--parts abcde] [--tiny-runs 200] [--fresh | --cli]
 
 (a) 8 short runs (128x128, ``--seconds`` simulated each, figures on) through LocalExecutor
     with jobs=2 against jobs=1: wall time of the whole map, executor start included.
@@ -11,6 +11,9 @@
     last (peak by ``resource.getrusage``, current by psutil when installed): it must stay flat.
 (d) the same ``--tiny-runs`` runs on a Dask LocalCluster(2) against LocalExecutor(2), cluster
     start included: what Dask costs per run on a sweep, beside its fixed start.
+(e) ``avs batch`` of one short run with its output read through pipes (as CI reads it): the
+    seconds to the command's exit and to the pipes' end (the workers' server holds them too);
+    with ``--against DIR`` alternated with that tree's code.
 
 With ``--cli`` each map of (a) and (b) is a whole ``avs batch`` command over a sweep file of
 the same 8 runs, timed from outside as a user waits for it: the interpreter's start, the plan,
@@ -39,6 +42,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -215,6 +219,58 @@ def part_d(n: int, repeats: int) -> dict:
     return {"runs": n, "walls_s": walls, "dask_starts_s": starts}
 
 
+def one_run_sweep(folder: Path) -> Path:
+    """A sweep file of one short run (96x96, 1.5 s simulated, no motion): a command that is
+    mostly its fixed costs."""
+    path = folder / "one.yaml"
+    path.write_text(f"sweep: one\nbase: {ROOT / 'scenarios' / 'quick.yaml'}\nset:\n  duration_s: 1.5\n"
+                    "  camera.width_px: 96\n  camera.height_px: 96\n  target.motions: []\n  expect: []\n"
+                    "grid:\n  controller.rate_limit: [0.2]\n")
+    return path
+
+
+def piped_command(tree: Path | None) -> tuple[float, float]:
+    """One ``avs batch`` of :func:`one_run_sweep` (``-j 1 --no-figures -q``) with its stdout and
+    stderr read through pipes, as CI or ``subprocess.run(capture_output=True)`` read them:
+    (seconds to the command's exit, seconds to the pipes' end)."""
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
+    with tempfile.TemporaryDirectory(prefix="avs-bench-") as tmp:
+        sweep = one_run_sweep(Path(tmp))
+        exited: list[float] = []
+        t0 = time.perf_counter()
+        child = subprocess.Popen([str(Path(sys.executable).parent / "avs"), "batch", str(sweep), "-q", "-j", "1",
+                                  "--no-figures", "-o", str(Path(tmp) / "out")], env=env,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        waiter = threading.Thread(target=lambda: (child.wait(), exited.append(time.perf_counter())))
+        waiter.start()
+        child.stdout.read()  # type: ignore[union-attr]
+        child.stderr.read()  # type: ignore[union-attr]
+        ended = time.perf_counter()
+        waiter.join()
+        if child.returncode != 0:
+            raise SystemExit(f"avs batch failed ({child.returncode})")
+    return exited[0] - t0, ended - t0
+
+
+def part_e(repeats: int, against: Path | None) -> dict:
+    """(e) :func:`piped_command` ``repeats`` times, alternating with ``against``'s tree."""
+    trees = {"this tree": None} if against is None else {"this tree": None, "against": against}
+    rows: dict[str, list[tuple[float, float]]] = {name: [] for name in trees}
+    for _ in range(repeats):
+        for name, tree in trees.items():
+            rows[name].append(piped_command(tree))
+    print(f"\n(e) avs batch of one short run, output read through pipes, {repeats} repeats")
+    for name, pairs in rows.items():
+        exits, ends = [e for e, _ in pairs], [n for _, n in pairs]
+        gaps = [n - e for e, n in pairs]
+        print(f"  {name}: exit {median_range(exits)}, pipes' end {median_range(ends)}, "
+              f"pipes' end after the exit: median {1e3 * statistics.median(gaps):.0f} ms "
+              f"({1e3 * min(gaps):.0f}-{1e3 * max(gaps):.0f})")
+    return {name: [list(p) for p in pairs] for name, pairs in rows.items()}
+
+
 def paired(numerators: list[float], denominators: list[float]) -> str:
     """The median of the per-repeat ratios, and their range."""
     ratios = [n / d for n, d in zip(numerators, denominators, strict=True)]
@@ -224,7 +280,7 @@ def paired(numerators: list[float], denominators: list[float]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--parts", default="abc", help="which parts to run: a, b, c and/or d")
+    parser.add_argument("--parts", default="abc", help="which parts to run: a, b, c, d and/or e")
     parser.add_argument("--seconds", type=float, default=12.0, help="simulated seconds of each run in (a) and (b)")
     parser.add_argument("--tiny-runs", type=int, default=200)
     parser.add_argument("--json", type=Path, help="write the figures here too")
@@ -233,8 +289,8 @@ def main() -> None:
     parser.add_argument("--cli", action="store_true",
                         help="(a) and (b): each map a whole avs batch command, timed from outside")
     parser.add_argument("--against", type=Path,
-                        help="with --cli: a folder holding another avs_cli (e.g. git archive REV avs_cli | "
-                             "tar -x -C DIR), each command run with it too, interleaved")
+                        help="with --cli or --parts e: a folder holding another avs_cli (e.g. git archive REV "
+                             "avs_cli | tar -x -C DIR), each command run with it too, interleaved")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # the child of --fresh: one map, figures as JSON
     args = parser.parse_args()
     if args.one:
@@ -242,12 +298,12 @@ def main() -> None:
         print(json.dumps({"wall_s": wall, "start_s": start, "run_s": [o.wall_s for o in outcomes]}))
         return
     result: dict = {}
+    if args.against is not None and not (args.against / "avs_cli" / "__init__.py").is_file():
+        # else the commands would import this tree's avs_cli and compare it with itself
+        parser.error(f"--against {args.against}: no avs_cli package in it")
     if "a" in args.parts or "b" in args.parts:
         if args.against is not None and not args.cli:
-            parser.error("--against needs --cli")
-        if args.against is not None and not (args.against / "avs_cli" / "__init__.py").is_file():
-            # else the commands would import this tree's avs_cli and compare it with itself
-            parser.error(f"--against {args.against}: no avs_cli package in it")
+            parser.error("--against needs --cli (or --parts e)")
         result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts, args.fresh, args.cli,
                                     None if args.against is None else args.against.resolve())
         w = ab["walls_s"]
@@ -282,6 +338,8 @@ def main() -> None:
         print(f"\n{args.tiny_runs} tiny runs (64x64, 2 s): local2 {median_range(w['local2'])}, "
               f"dask2 {median_range(w['dask2'])} (start {median_range(d['dask_starts_s'])}); "
               f"dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}")
+    if "e" in args.parts:
+        result["e"] = part_e(args.repeats, None if args.against is None else args.against.resolve())
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
 

@@ -89,8 +89,8 @@ LOCAL_CLUSTER_CONFIG: dict[str, object] = {"distributed.worker.profile.enabled":
 #: the module every worker has imported before its first run (the simulation, the servo
 #: pipeline, and their first-use costs paid: :mod:`avs_cli.experiment.worker_preload`)
 WORKER_PRELOAD = "avs_cli.experiment.worker_preload"
-#: the last module of the server's preload: the server's exit skips the interpreter's teardown
-#: (:mod:`avs_cli.experiment.forkserver_exit`; the server only, never a worker or a client)
+#: the first module of the server's preload: the server ends when its client does, mid-import
+#: or idle (:mod:`avs_cli.experiment.forkserver_exit`; the server only, never a worker or a client)
 SERVER_EXIT = "avs_cli.experiment.forkserver_exit"
 #: seconds a worker gets to exit after being asked to, before it is killed
 _STOP_GRACE_S = 2.0
@@ -230,12 +230,12 @@ def worker_context(*preload: str, start: bool = False) -> Any:
     fresh interpreter takes ~1.3 s to import pybullet, OpenCV and matplotlib, and the workers
     share those pages. Only the server's first start reads the list; ``start`` starts it now
     (it imports in its own process while the caller goes on), else the first worker does.
-    The list ends with :data:`SERVER_EXIT`, so that the server exits without a teardown.
+    The list starts with :data:`SERVER_EXIT`: the server ends when its client does.
     """
     method = start_method()
     context = multiprocessing.get_context(method)
     if method == "forkserver":
-        context.set_forkserver_preload([WORKER_PRELOAD, *preload, SERVER_EXIT])
+        context.set_forkserver_preload([SERVER_EXIT, WORKER_PRELOAD, *preload])
         if start:
             forkserver.ensure_running()
     return context

@@ -1,23 +1,43 @@
-"""Imported by the workers' server only, last of its preload: its exit skips the teardown.
+"""Imported by the workers' server only, first of its preload: the server ends with its client.
 
 The server (``executor.worker_context``: the forkserver every local worker, a LocalCluster's
-nannies and ``side_by_side``'s processes fork from) exits when the command that started it
-does. It inherited the command's stdout and stderr, so whoever reads those to their end (a CI
-log, ``subprocess.run(..., capture_output=True)``, ``out=$(avs batch ...)``, the test suite)
-waited for it too: for the interpreter's teardown of the simulation, OpenCV, matplotlib and
-pydantic's models it has imported, 0.13-0.25 s after the command itself had exited (measured
-15 Dec on `avs batch` of one short run: the pipes' end came 0.13-0.25 s after the command's
-exit, 0.001-0.006 s with this module). The server holds nothing to flush or close: it writes
-no file, and its children (which fork before this runs, and end with ``os._exit`` as
-multiprocessing's children do) are the command's to stop.
+nannies and ``side_by_side``'s processes fork from) inherited the command's stdout and stderr,
+so whoever reads those to their end (a CI log, ``subprocess.run(..., capture_output=True)``,
+``avs batch ... | tee``, the test suite) waits for the server as well as for the command. Left
+to itself, the server noticed its client's exit only in its serving loop, after its preload
+(~1.3 s of importing the simulation, OpenCV and matplotlib: a command refused at once kept
+its pipes open that long), and then tore its interpreter down (0.13-0.25 s more after every
+command; measured 15 Dec on ``avs batch`` of one short run, the pipes' end against the
+command's exit: 0.13-0.25 s, now 0.001-0.006 s; ``benchmarks/executor_speed.py --parts e``).
 
-Registered last, this handler runs first of the server's exit handlers (they run in reverse
-order) and ends the process at once; no other process imports this module.
+So, on Linux, the server asks the kernel for SIGKILL when its client exits
+(``PR_SET_PDEATHSIG``), whenever that is; elsewhere its exit skips the teardown
+(``os._exit`` at exit). Either way nothing is lost: the server writes no file, and its
+children (workers, which do not inherit the signal) are the command's to stop, as before.
 """
 
 from __future__ import annotations
 
 import atexit
+import ctypes
 import os
+import signal
+import sys
 
-atexit.register(os._exit, 0)
+#: ``prctl`` option: the signal this process gets when its parent exits (linux/prctl.h)
+PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> bool:
+    """Ask the kernel to kill this process when its parent exits; False where it cannot."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+if not _die_with_parent():
+    atexit.register(os._exit, 0)

@@ -19,7 +19,6 @@ from avs_cli.experiment.executor import (
     check_specs,
     execute,
     make_executor,
-    start_method,
 )
 from avs_cli.experiment.scenario import apply_override, load_raw
 from avs_cli.experiment.verdicts import VERDICTS
@@ -262,33 +261,42 @@ def test_workers_start_from_a_server_that_has_the_simulation_imported():
         assert WORKER_PRELOAD in preload
 
 
-SERVER_EXITS = """
-import multiprocessing.forkserver as forkserver, os, sys, time
+SERVER_DIES = """
+import os, sys, time
+from pathlib import Path
 from avs_cli.experiment.executor import worker_context
-context = worker_context("marker_at_exit", start=True)
-child = context.Process(target=os.getpid)  # forked once the server has imported its preload
-child.start()
-child.join()
-print(forkserver._forkserver._forkserver_pid)
+worker_context("slow_import", start=True)
+started = Path(sys.argv[1])
+deadline = time.monotonic() + 90
+while not started.exists() and time.monotonic() < deadline:  # the server is in its preload
+    time.sleep(0.02)
+print(started.read_text() if started.exists() else "never started", flush=True)
 """
 
 
-@pytest.mark.skipif(start_method() != "forkserver", reason="only a forkserver has a server to exit")
-def test_the_workers_server_exits_without_a_teardown(tmp_path):
-    # a module of the server's preload before SERVER_EXIT registers an exit handler that leaves
-    # a file; the server's exit (its client gone) must end the process before that handler runs
-    marker = tmp_path / "teardown-ran"
-    (tmp_path / "marker_at_exit.py").write_text(
-        f"import atexit, pathlib\natexit.register(pathlib.Path({str(marker)!r}).write_text, 'ran')\n")
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the parent-death signal is Linux's")
+def test_the_workers_server_ends_with_its_client_even_mid_import(tmp_path):
+    # a preload module after SERVER_EXIT that takes 60 s to import (and would leave a file at
+    # the server's exit): the client exits while the server is in it. The server must end at
+    # once, so that the client's pipes close, not after the import and its own teardown.
+    started, teardown = tmp_path / "started", tmp_path / "teardown-ran"
+    (tmp_path / "slow_import.py").write_text(
+        "import atexit, os, pathlib, time\n"
+        f"atexit.register(pathlib.Path({str(teardown)!r}).write_text, 'ran')\n"
+        f"pathlib.Path({str(started)!r}).write_text(str(os.getpid()))\n"
+        "time.sleep(60)\n")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *filter(None, [os.environ.get("PYTHONPATH")])])}
-    done = subprocess.run([sys.executable, "-c", SERVER_EXITS], capture_output=True, text=True, timeout=120,
-                          env=env, check=True)  # returns at the pipes' end: the server has exited
-    server = int(done.stdout.strip())
-    deadline = time.monotonic() + 30
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", SERVER_DIES, str(started)], capture_output=True, text=True,
+                          timeout=120, env=env, check=True)  # returns at the pipes' end
+    waited = time.monotonic() - t0
+    server = int(done.stdout.strip())  # the pid the server wrote from inside its preload
+    deadline = time.monotonic() + 10
     while Path(f"/proc/{server}").exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not Path(f"/proc/{server}").exists(), "the server did not exit with its client"
-    assert not marker.exists(), "the server ran its exit handlers (its teardown) instead of ending at once"
+        time.sleep(0.02)
+    assert not Path(f"/proc/{server}").exists(), "the server outlived its client"
+    assert waited < 45, f"the client's pipes stayed open {waited:.0f} s: the server finished its import first"
+    assert not teardown.exists(), "the server ran its exit handlers instead of ending with its client"
 
 
 def test_the_servers_exit_is_imported_by_the_server_only():
