@@ -231,7 +231,7 @@ def one_run_sweep(folder: Path) -> Path:
 
 def piped_command(tree: Path | None) -> tuple[float, float]:
     """One ``avs batch`` of :func:`one_run_sweep` (``-j 1 --no-figures -q``) with its stdout and
-    stderr read through pipes, as CI or ``subprocess.run(capture_output=True)`` read them:
+    stderr read through a pipe, as CI or ``subprocess.run(capture_output=True)`` read them:
     (seconds to the command's exit, seconds to the pipes' end)."""
     env = dict(os.environ)
     if tree is not None:
@@ -242,11 +242,10 @@ def piped_command(tree: Path | None) -> tuple[float, float]:
         t0 = time.perf_counter()
         child = subprocess.Popen([str(Path(sys.executable).parent / "avs"), "batch", str(sweep), "-q", "-j", "1",
                                   "--no-figures", "-o", str(Path(tmp) / "out")], env=env,
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # one pipe: no deadlock
         waiter = threading.Thread(target=lambda: (child.wait(), exited.append(time.perf_counter())))
         waiter.start()
-        child.stdout.read()  # type: ignore[union-attr]
-        child.stderr.read()  # type: ignore[union-attr]
+        child.stdout.read()  # type: ignore[union-attr]  # returns at the pipe's end
         ended = time.perf_counter()
         waiter.join()
         if child.returncode != 0:

@@ -3,7 +3,7 @@
 ``avs batch``, ``avs compare``, ``avs claims`` and ``avs study`` hand their runs to worker
 processes that fork from one server (:func:`avs_cli.experiment.executor.worker_context`),
 which imports the simulation before its first fork (~1.3 s). Each command starts that server
-itself (``prestart``) once typer has parsed its options, ~0.3-0.45 s into the command:
+itself (``prestart``) once typer has parsed its options, 0.45-0.6 s into the command:
 parsing builds typer's pydantic adapters and imports the command's own modules. Started here
 instead, before any of that (``main`` calls :func:`start_early` with ``sys.argv[1:]``), the
 server's import runs on the other core during it, and the first run starts that much sooner

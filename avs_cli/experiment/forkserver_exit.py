@@ -6,14 +6,18 @@ so whoever reads those to their end (a CI log, ``subprocess.run(..., capture_out
 ``avs batch ... | tee``, the test suite) waits for the server as well as for the command. Left
 to itself, the server noticed its client's exit only in its serving loop, after its preload
 (~1.3 s of importing the simulation, OpenCV and matplotlib: a command refused at once kept
-its pipes open that long), and then tore its interpreter down (0.13-0.25 s more after every
-command; measured 15 Dec on ``avs batch`` of one short run, the pipes' end against the
-command's exit: 0.13-0.25 s, now 0.001-0.006 s; ``benchmarks/executor_speed.py --parts e``).
+its pipes open that long), and then tore its interpreter down (measured 15 Dec on ``avs batch``
+of one short run, the pipes' end came 0.11-0.25 s after the command's exit, now 0-12 ms;
+``benchmarks/executor_speed.py --parts e``).
 
 So, on Linux, the server asks the kernel for SIGKILL when its client exits
 (``PR_SET_PDEATHSIG``), whenever that is; elsewhere its exit skips the teardown
 (``os._exit`` at exit). Either way nothing is lost: the server writes no file, and its
 children (workers, which do not inherit the signal) are the command's to stop, as before.
+The signal follows the *thread* that started the server: the commands start it from their
+main thread (``executor.prestart``, ``cli/early_workers.py``); one started from a thread that
+ends before its process would end with it, and multiprocessing starts a new server for the
+next worker (``forkserver.ensure_running`` checks that it is alive).
 """
 
 from __future__ import annotations
