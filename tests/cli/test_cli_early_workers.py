@@ -44,6 +44,24 @@ def test_which_command_lines_start_the_workers_early(args, expected):
     assert guess_executor(args) == expected
 
 
+def test_the_options_scanned_are_the_commands_own():
+    # the scan repeats option names the commands declare: a renamed option must fail here,
+    # not silently start a server in vain (or none)
+    import typer.main
+
+    from avs_cli.cli import app
+    from avs_cli.cli.early_workers import NO_WORKERS
+
+    commands = typer.main.get_command(app).commands
+    declared = {name: {o for p in commands[name].params for o in getattr(p, "opts", [])}
+                for name in MANY_RUN_COMMANDS}
+    for option in NO_WORKERS - {"--help"}:
+        assert any(option in opts for opts in declared.values()), option
+    for name, opts in declared.items():
+        assert {"--executor", "--scheduler"} <= opts, name
+        assert "-e" in opts or name == "compare", name  # compare has no short form
+
+
 def test_the_commands_are_those_that_prestart_their_workers():
     # each of them also calls executor.prestart, or hands its runs to make_executor, itself
     cli = Path(__file__).resolve().parents[2] / "avs_cli" / "cli"
