@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import shutil
+import sysconfig
+from collections.abc import Iterator
+
 import cv2
 import numpy as np
 import pytest
@@ -9,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.lib.stride_tricks import sliding_window_view
 
+from avs_cli.core import tracker as tracker_module
 from avs_cli.core.tracker import (
     TrackerConfig,
     TrackerState,
@@ -27,6 +33,20 @@ AA_SHIFT = 4
 DISC_RADIUS_PX = 8.0
 BLOB_SIGMA_PX = 3.0
 BLOB_DEPTH = 200.0
+#: the tracker's two searches: the compiled one (where it is built) and numpy's
+SEARCHES = ("compiled", "numpy") if tracker_module._sad is not None else ("numpy",)
+
+
+@contextlib.contextmanager
+def search(name: str) -> Iterator[None]:
+    """Track with the named search: the numpy one by taking the compiled one away."""
+    compiled = tracker_module._sad
+    if name == "numpy":
+        tracker_module._sad = None
+    try:
+        yield
+    finally:
+        tracker_module._sad = compiled
 
 
 def disc_image(centres: np.ndarray, radius: float = DISC_RADIUS_PX) -> np.ndarray:
@@ -327,15 +347,18 @@ def reference_track(
 @settings(max_examples=40, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
-    side=st.sampled_from([1, 3, 7, 21]),
+    side=st.sampled_from([1, 3, 7, 15, 17, 21, 31, 33]),
     reach=st.sampled_from([0, 1, 4, 12]),
     subpixel=st.booleans(),
 )
 def test_track_is_bit_identical_to_the_brute_force_reference_also_at_borders_and_when_lost(
     seed, side, reach, subpixel
 ):
-    # Guards the batched SAD of track (one pass for all templates, clipped windows padded with
-    # stale bytes) against the docstring's definition, to the last bit of points and scores.
+    # Guards both searches against the docstring's definition, to the last bit of points and
+    # scores: numpy's batched SAD (one pass for all templates, clipped windows padded with stale
+    # bytes) and the compiled one (SSE2 rows for sides 17-31, masked past the row; plain C for
+    # other sides and where a placement's last row would read past the image's end, as at the
+    # bottom-right corner here).
     rng = np.random.default_rng(seed)
     config = TrackerConfig(template_px=side, search_px=reach, subpixel=subpixel, lost_score=30.0)
     size, half = 96, side // 2
@@ -352,12 +375,14 @@ def test_track_is_bit_identical_to_the_brute_force_reference_also_at_borders_and
     shift = np.float32([[1, 0, rng.uniform(-3, 3)], [0, 1, rng.uniform(-3, 3)]])
     image = cv2.warpAffine(base, shift, (size, size), borderMode=cv2.BORDER_REFLECT)
     image = np.clip(image + rng.integers(-30, 31, image.shape), 0, 255).astype(np.uint8)
-    _, points, scores, lost = track(state, image, config)
     expected_points, expected_scores, expected_lost = reference_track(state, image, config)
-    assert points.tobytes() == expected_points.tobytes()
-    assert scores.tobytes() == expected_scores.tobytes()
-    np.testing.assert_array_equal(lost, expected_lost)
-    assert lost[-1] and np.isnan(scores[-1])
+    for name in SEARCHES:
+        with search(name):
+            _, points, scores, lost = track(state, image, config)
+        assert points.tobytes() == expected_points.tobytes(), name
+        assert scores.tobytes() == expected_scores.tobytes(), name
+        np.testing.assert_array_equal(lost, expected_lost)
+        assert lost[-1] and np.isnan(scores[-1])
 
 
 def test_a_state_registered_with_a_wider_search_tracks_as_one_registered_with_this_search():
@@ -369,3 +394,47 @@ def test_a_state_registered_with_a_wider_search_tracks_as_one_registered_with_th
     image = view(base, 4, -3)
     for got, expected in zip(track(wide, image, config)[1:], track(exact, image, config)[1:]):
         np.testing.assert_array_equal(got, expected)
+
+
+def test_the_compiled_search_is_built_where_a_c_compiler_is():
+    # setup.py builds it as optional: without this test a failed build would pass unnoticed,
+    # every run silently on the slower numpy search
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(compiler) is None:
+        pytest.skip(f"no C compiler ({compiler}) here: the tracker uses its numpy search")
+    assert tracker_module._sad is not None, "avs_cli.core._sad was not built: reinstall (pip install -e .)"
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dx=st.integers(-14, 14), dy=st.integers(-14, 14))
+def test_both_searches_track_a_sequence_of_noisy_frames_to_the_same_bits(seed, dx, dy):
+    # a run's frames: each search window is centred on the last frame's points, so any
+    # difference would compound; also templates lost and found again
+    rng = np.random.default_rng(seed)
+    base = textured_base(seed % 1000)
+    config = TrackerConfig(lost_score=25.0)
+    points0 = np.array([[30.0, 25.0], [400.0, 120.0], [480.0, 490.0], [110.0, 380.0]])
+    states = {name: register(view(base, 0, 0), points0, config) for name in SEARCHES}
+    for k in range(8):
+        noise = rng.integers(-35, 36, (SIZE, SIZE))
+        frame = np.clip(view(base, dx * k // 8, dy * k // 8) + noise, 0, 255).astype(np.uint8)
+        results = {}
+        for name in SEARCHES:
+            with search(name):
+                states[name], *results[name] = track(states[name], frame, config)
+        for got in results.values():
+            for array, expected in zip(got, results["numpy"]):
+                assert array.tobytes() == expected.tobytes()
+
+
+def test_the_compiled_search_refuses_windows_that_leave_the_image():
+    if tracker_module._sad is None:
+        pytest.skip("the compiled search is not built here")
+    image = np.zeros((40, 50), np.uint8)
+    templates = np.zeros((1, 7, 7), np.uint8)
+    for window in [(2, 3, 10, 10), (3, 3, 47, 10), (3, 3, 10, 37), (5, 5, 4, 10)]:
+        with pytest.raises(ValueError, match="window"):
+            tracker_module._sad.best(image, 50, templates, 7, [window])
+    with pytest.raises(ValueError, match="one window per template"):
+        tracker_module._sad.best(image, 50, templates, 7, [])
+    assert tracker_module._sad.best(image, 50, templates, 7, [None]) == [None]
