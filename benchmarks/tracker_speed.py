@@ -4,7 +4,9 @@ Run: python benchmarks/tracker_speed.py [CALLS]. Prints the median µs per call 
 calls (default 2000) for (a) a tight loop, with the image and the tracker state hot in the
 caches, and (b) the same with a 16 MB memory sweep (``junk += 1``) before each call, which
 evicts the caches as the ~10 ms pybullet render of the live loop does. The sweep is not timed.
-Also prints the load average, since the machine may be shared.
+Each row is timed for both searches of the tracker, the compiled one (``avs_cli/core/_sad.c``,
+where it is built) and numpy's, alternated three times, and printed as the median of those
+three medians with their ratio. Also prints the load average, since the machine may be shared.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import time
 import cv2
 import numpy as np
 
+from avs_cli.core import tracker
 from avs_cli.core.tracker import TrackerConfig, detect_markers, register, track
 
 SIZE = 512
@@ -56,13 +59,33 @@ def median_us(calls: int, sweep: bool) -> float:
     return 1e6 * float(np.median(times))
 
 
+def timed(search: str, calls: int, sweep: bool) -> float:
+    """:func:`median_us` with the named search (numpy's: the compiled one taken away)."""
+    compiled = tracker._sad
+    if search == "numpy":
+        tracker._sad = None
+    try:
+        return median_us(calls, sweep)
+    finally:
+        tracker._sad = compiled
+
+
 def main(calls: int) -> None:
     print(f"load average before: {os.getloadavg()}")
-    median_us(200, sweep=False)  # warm-up: imports, first allocations
-    tight = median_us(calls, sweep=False)
-    swept = median_us(calls, sweep=True)
-    print(f"(a) tight loop:              {tight:7.1f} µs per track call (median of {calls})")
-    print(f"(b) 16 MB sweep before each: {swept:7.1f} µs per track call (median of {calls})")
+    searches = ("compiled", "numpy") if tracker._sad is not None else ("numpy",)
+    if len(searches) == 1:
+        print("the compiled search is not built here: numpy's only")
+    for search in searches:
+        timed(search, 200, sweep=False)  # warm-up: imports, first allocations
+    for label, sweep in (("(a) tight loop:             ", False), ("(b) 16 MB sweep before each:", True)):
+        rounds: dict[str, list[float]] = {search: [] for search in searches}
+        for _ in range(3):
+            for search in searches:
+                rounds[search].append(timed(search, calls, sweep))
+        medians = {search: float(np.median(times)) for search, times in rounds.items()}
+        row = ", ".join(f"{search} {us:7.1f} µs" for search, us in medians.items())
+        ratio = f"; compiled / numpy {medians['compiled'] / medians['numpy']:.2f}" if len(searches) == 2 else ""
+        print(f"{label} {row} per track call (median of 3 x {calls}){ratio}")
     print(f"load average after: {os.getloadavg()}")
 
 

@@ -5,7 +5,7 @@ A published page (``results/<study>/README.md``) ends with a line::
     <!-- avs-fingerprint {"sha256": "...", "command": "avs claims", "inputs": [...], "avs_version": "0.1.0"} -->
 
 ``sha256`` hashes the package version, the servo, simulation and experiment code
-(``avs_cli/core``, ``avs_cli/sim``, ``avs_cli/experiment``: every ``.py`` and ``.urdf``) and the
+(``avs_cli/core``, ``avs_cli/sim``, ``avs_cli/experiment``: every ``.py``, ``.c`` and ``.urdf``) and the
 input files the page names (scenario and sweep files). Code is hashed without its docstrings,
 comment lines and blank lines, so a reworded comment does not make a page stale, while any
 change to what runs does. :func:`stale_pages` compares each committed page's recorded
@@ -29,7 +29,7 @@ from avs_cli import __version__
 PACKAGE = Path(__file__).resolve().parents[1]
 #: the parts of the package whose code makes results
 CODE_DIRS = ("core", "sim", "experiment")
-CODE_SUFFIXES = (".py", ".urdf")
+CODE_SUFFIXES = (".py", ".c", ".urdf")
 _MARK_RE = re.compile(r"<!-- avs-fingerprint (\{.*\}) -->")
 
 
