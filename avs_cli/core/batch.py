@@ -5,7 +5,8 @@ tracks once; the tracked points, and so x(k), x_a(k) of eqs. (9)-(12) and the es
 skip decision, are the same for every set that shares the tracker and feature parameters.
 What differs per set is Ĵ (eq. (4), fed the same recorded Δx and u) and the command (eq. (5),
 (13) or (14) and the limit). This module does those for all K sets with one numpy call per
-operation: ``np.linalg.svd`` and ``matmul`` on stacks instead of K Python-level calls.
+operation: ``np.linalg.svd`` and ``matmul`` on stacks instead of K Python-level calls, and the
+SVD once for a stack of equal matrices (sets that differ only in their gains; ``_svd_stack``).
 
 Shapes (K sets, n joints, r rows of the Jacobian being estimated: 4 for Ĵ_a, m = 2P for Ĵ_x):
 Ĵ (K, r, n), W (K, r, n, n), ρ (K, r), gains K_a (K, 4, 4), K_x (K, m, m), k_r (K, n),
@@ -60,6 +61,23 @@ def estimator_update_batch(
     return J_new, W_new
 
 
+def _svd_stack(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.linalg.svd(M, full_matrices=False)`` of the stack M (K, a, b), taken once and
+    broadcast (read-only views) when all K matrices are the same, bit for bit.
+
+    They are whenever the sets differ only in their gains: eq. (4) is fed the same recorded
+    Δx and u in every set, so Ĵ_a, Ĵ_x, N_a and Ĵ_x N_a are the same, and only K_a e_a, K_x e_x
+    differ. The stacked SVD runs the same LAPACK call on each matrix, so one call gives the
+    same numbers as K; for K = 100 it was ~90 % of a re-run of many gain sets (15 Dec 2026)."""
+    if len(M) > 1 and bool((M == M[:1]).all()):  # NaN ≠ NaN: a stack with a NaN takes K calls
+        U, s, Vt = np.linalg.svd(M[:1], full_matrices=False)
+        count = len(M)
+        return (np.broadcast_to(U, (count, *U.shape[1:])), np.broadcast_to(s, (count, *s.shape[1:])),
+                np.broadcast_to(Vt, (count, *Vt.shape[1:])))
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    return U, s, Vt
+
+
 def pinv_damped_batch(
     M: np.ndarray, mu: np.ndarray | float, rcond: np.ndarray | float, scale: np.ndarray | float = 0.0,
     singular_out: list[np.ndarray] | None = None,
@@ -72,7 +90,7 @@ def pinv_damped_batch(
     that is all zero (s_max ≤ the smallest normal float) inverts to zeros. ``singular_out``:
     a list the singular values (K, q), largest first, are appended to (for a condition number).
     """
-    U, s, Vt = np.linalg.svd(M, full_matrices=False)  # (K, a, q), (K, q), (K, q, b)
+    U, s, Vt = _svd_stack(M)  # (K, a, q), (K, q), (K, q, b)
     if singular_out is not None:
         singular_out.append(s)
     mu = np.broadcast_to(np.asarray(mu, float), s.shape[:1])
