@@ -65,7 +65,7 @@ from avs_cli.errors import ServoError
 
 try:  # the compiled search (_sad.c), built at install where a C compiler is; same numbers
     from avs_cli.core import _sad
-except ImportError:  # pragma: no cover - exercised by the tests through the numpy path
+except ImportError:  # not built here: the numpy search (the tests run it by setting _sad to None)
     _sad = None  # type: ignore[assignment]
 
 #: 8-connectivity for the marker blobs: anti-aliased discs touch diagonally at their rims.
@@ -354,7 +354,7 @@ def track(
         for (col_lo, row_lo), (col_hi, row_hi) in zip(lows, highs)
     ]
     minima = _minima(image, state, windows, span) if _sad is None else _sad.best(
-        np.ascontiguousarray(image), image.shape[1], state.templates, side, windows
+        np.ascontiguousarray(image), image.shape[1], np.ascontiguousarray(state.templates), side, windows
     )
     for i, (window, minimum) in enumerate(zip(windows, minima)):
         if window is None or minimum is None:

@@ -438,3 +438,20 @@ def test_the_compiled_search_refuses_windows_that_leave_the_image():
     with pytest.raises(ValueError, match="one window per template"):
         tracker_module._sad.best(image, 50, templates, 7, [])
     assert tracker_module._sad.best(image, 50, templates, 7, [None]) == [None]
+
+
+def test_templates_in_any_memory_layout_track_as_contiguous_ones():
+    base = textured_base(seed=6)
+    config = TrackerConfig()
+    state = register(view(base, 0, 0), np.array([[100.0, 100.0], [400.0, 120.0]]), config)
+    # the same templates as a strided view (every other row of a taller array)
+    tall = np.zeros((2, 2 * config.template_px, config.template_px), np.uint8)
+    tall[:, ::2] = state.templates
+    strided = TrackerState(templates=tall[:, ::2], positions=state.positions, offsets=state.offsets,
+                           tiles=state.tiles)
+    assert not strided.templates.flags.c_contiguous
+    image = view(base, 3, -2)
+    for name in SEARCHES:
+        with search(name):
+            for got, expected in zip(track(strided, image, config)[1:], track(state, image, config)[1:]):
+                assert got.tobytes() == expected.tobytes()
