@@ -16,9 +16,9 @@
  * and returns the first minimum in row-major order (smallest row offset, then column offset)
  * as offsets (col, row) from the window's low corner, its SAD, and the SAD of its four
  * neighbours on the surface (left, right, up, down; -1 where the neighbour is outside the
- * window), which is all the parabola refinement reads. None for a template without a window.
- * Exactly the numbers of the numpy path (tracker.sad_surfaces + tracker._best): the SAD is an
- * integer sum, the same in any order.
+ * window; computed again rather than the surface kept), which is all the parabola refinement
+ * reads. None for a template without a window. Exactly the numbers of the numpy path
+ * (tracker._minima): the SAD is an integer sum, the same in any order.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -60,6 +60,31 @@ static uint32_t sad_sse2(const uint8_t *row, Py_ssize_t cols, const uint8_t *pad
 }
 #endif
 
+/* One template's search: the image, the template and, for the SSE2 rows, its padded copy. */
+typedef struct {
+    const uint8_t *pixels;
+    Py_ssize_t len, cols;
+    const uint8_t *tmpl;
+    int side, half;
+#ifdef AVS_SSE2
+    int wide; /* 16 < side <= 32: the SSE2 rows */
+    uint8_t padded[32 * 32]; /* the template's rows padded with zeros to 32 bytes */
+    __m128i mask;            /* the second load's first side - 16 bytes */
+#endif
+} Search;
+
+/* The SAD of the template centred at (col, row), a centre whose placement lies in the image. */
+static uint32_t sad_at(const Search *s, Py_ssize_t col, Py_ssize_t row)
+{
+    const Py_ssize_t top = row - s->half, left = col - s->half;
+    const uint8_t *corner = s->pixels + top * s->cols + left;
+#ifdef AVS_SSE2
+    if (s->wide && (top + s->side - 1) * s->cols + left + 32 <= s->len)
+        return sad_sse2(corner, s->cols, s->padded, s->mask, s->side);
+#endif
+    return sad_plain(corner, s->cols, s->tmpl, s->side);
+}
+
 static PyObject *best(PyObject *self, PyObject *args)
 {
     Py_buffer image, templates;
@@ -70,22 +95,19 @@ static PyObject *best(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "y*ny*iO", &image, &cols, &templates, &side, &windows))
         return NULL;
     PyObject *result = NULL, *seq = NULL;
-    uint32_t *surface = NULL;
     const Py_ssize_t area = (Py_ssize_t)side * side;
     if (side < 1 || cols < side || image.len % cols != 0 || templates.len % area != 0) {
         PyErr_SetString(PyExc_ValueError, "_sad.best: image or templates do not match cols/side");
         goto done;
     }
     const Py_ssize_t rows = image.len / cols, count = templates.len / area;
-    const int half = side / 2;
+    Search search = {.pixels = image.buf, .len = image.len, .cols = cols, .side = side, .half = side / 2};
 #ifdef AVS_SSE2
-    /* the template's rows padded to 32 bytes (at most 32 rows are used), and the mask of the
-     * second load: its first side - 16 bytes */
-    uint8_t padded[32 * 32];
+    search.wide = side > 16 && side <= 32;
     uint8_t mask_bytes[16] = {0};
     for (int c = 16; c < side && c < 32; c++)
         mask_bytes[c - 16] = 0xFF;
-    const __m128i mask = _mm_loadu_si128((const __m128i *)mask_bytes);
+    search.mask = _mm_loadu_si128((const __m128i *)mask_bytes);
 #endif
     seq = PySequence_Fast(windows, "_sad.best: windows must be a sequence");
     if (seq == NULL)
@@ -107,55 +129,37 @@ static PyObject *best(PyObject *self, PyObject *args)
         Py_ssize_t col_lo, row_lo, col_hi, row_hi;
         if (!PyArg_ParseTuple(window, "nnnn", &col_lo, &row_lo, &col_hi, &row_hi))
             goto fail;
-        if (col_lo > col_hi || row_lo > row_hi || col_lo < half || row_lo < half
-            || col_hi + half >= cols || row_hi + half >= rows) {
+        if (col_lo > col_hi || row_lo > row_hi || col_lo < search.half || row_lo < search.half
+            || col_hi + search.half >= cols || row_hi + search.half >= rows) {
             PyErr_SetString(PyExc_ValueError, "_sad.best: a window leaves the image");
             goto fail;
         }
-        const Py_ssize_t n_cols = col_hi - col_lo + 1, n_rows = row_hi - row_lo + 1;
-        PyMem_Free(surface);
-        surface = PyMem_Malloc((size_t)(n_cols * n_rows) * sizeof(uint32_t));
-        if (surface == NULL) {
-            PyErr_NoMemory();
-            goto fail;
-        }
-        const uint8_t *tmpl = (const uint8_t *)templates.buf + p * area;
-        const uint8_t *pixels = image.buf;
+        search.tmpl = (const uint8_t *)templates.buf + p * area;
 #ifdef AVS_SSE2
-        const int wide = side > 16 && side <= 32;
-        if (wide) {
-            memset(padded, 0, sizeof(padded));
+        if (search.wide) {
+            memset(search.padded, 0, sizeof(search.padded));
             for (int r = 0; r < side; r++)
-                memcpy(padded + 32 * r, tmpl + r * side, (size_t)side);
+                memcpy(search.padded + 32 * r, search.tmpl + r * side, (size_t)side);
         }
 #endif
-        Py_ssize_t best_row = 0, best_col = 0;
+        Py_ssize_t best_row = row_lo, best_col = col_lo;
         uint32_t least = UINT32_MAX;
-        for (Py_ssize_t dy = 0; dy < n_rows; dy++) {
-            for (Py_ssize_t dx = 0; dx < n_cols; dx++) {
-                const Py_ssize_t top = row_lo + dy - half, left_px = col_lo + dx - half;
-                const uint8_t *corner = pixels + top * cols + left_px;
-                uint32_t s;
-#ifdef AVS_SSE2
-                if (wide && (top + side - 1) * cols + left_px + 32 <= image.len)
-                    s = sad_sse2(corner, cols, padded, mask, side);
-                else
-#endif
-                    s = sad_plain(corner, cols, tmpl, side);
-                surface[dy * n_cols + dx] = s;
-                if (s < least) {
-                    least = s;
-                    best_row = dy;
-                    best_col = dx;
+        for (Py_ssize_t row = row_lo; row <= row_hi; row++)
+            for (Py_ssize_t col = col_lo; col <= col_hi; col++) {
+                const uint32_t sad = sad_at(&search, col, row);
+                if (sad < least) {
+                    least = sad;
+                    best_row = row;
+                    best_col = col;
                 }
             }
-        }
-        const Py_ssize_t at = best_row * n_cols + best_col;
-        long left = best_col > 0 ? (long)surface[at - 1] : -1;
-        long right = best_col < n_cols - 1 ? (long)surface[at + 1] : -1;
-        long up = best_row > 0 ? (long)surface[at - n_cols] : -1;
-        long down = best_row < n_rows - 1 ? (long)surface[at + n_cols] : -1;
-        item = Py_BuildValue("(nnkllll)", best_col, best_row, (unsigned long)least, left, right, up, down);
+        /* the four neighbours on the surface, again: cheaper than keeping the whole surface */
+        long left = best_col > col_lo ? (long)sad_at(&search, best_col - 1, best_row) : -1;
+        long right = best_col < col_hi ? (long)sad_at(&search, best_col + 1, best_row) : -1;
+        long up = best_row > row_lo ? (long)sad_at(&search, best_col, best_row - 1) : -1;
+        long down = best_row < row_hi ? (long)sad_at(&search, best_col, best_row + 1) : -1;
+        item = Py_BuildValue("(nnkllll)", best_col - col_lo, best_row - row_lo, (unsigned long)least, left,
+                             right, up, down);
         if (item == NULL)
             goto fail;
         PyList_SET_ITEM(result, p, item);
@@ -164,7 +168,6 @@ static PyObject *best(PyObject *self, PyObject *args)
 fail:
     Py_CLEAR(result);
 done:
-    PyMem_Free(surface);
     Py_XDECREF(seq);
     PyBuffer_Release(&image);
     PyBuffer_Release(&templates);

@@ -28,8 +28,8 @@ brute-force SAD and against each other over recorded runs):
 
 - ``_sad.c``, a C extension built at install where a C compiler is (``setup.py``; optional, so
   an install without one still works): per template and candidate, each template row is two
-  SSE2 ``psadbw`` (16 bytes, then the rest of a row of up to 32, masked), the surface kept only
-  for the minimum's four neighbours. One :func:`track` of four 21 px templates at ±12 px
+  SSE2 ``psadbw`` (16 bytes, then the rest of a row of up to 32, masked), and the minimum's four
+  neighbours computed again (the surface is not kept). One :func:`track` of four 21 px templates at ±12 px
   (625 candidates each) takes 74 µs with it against 211 µs with the numpy search below, 106
   against 289 µs with the caches evicted first (``benchmarks/tracker_speed.py``, 15 Dec 2026).
 - numpy, where the extension is not built: the P search regions are stacked into one (P, 2s+T,
