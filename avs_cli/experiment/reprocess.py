@@ -79,7 +79,7 @@ from avs_cli.logio import reader
 from avs_cli.logio.frames import ServoFrame, read_servo_frames
 from avs_cli.logio.records import Tick
 from avs_cli.logio.safe_io import check_apart, create_run_folder, write_atomic
-from avs_cli.logio.sinks import LogFormat, open_sink
+from avs_cli.logio.reader import LogFormat
 
 #: Top-level scenario sections an offline re-run may change; the rest is fixed by the recording.
 OFFLINE_SECTIONS = ("controller", "estimator", "tracker", "features", "tolerances")
@@ -412,6 +412,8 @@ def _reprocess_in(
         # the recording's /tf_static (every one: a bump's lands at its stamp) and
         # /robot_description, bytes unchanged, as a live log has them
         latched = reader.read_scene_messages(log)
+        from avs_cli.logio.sinks import open_sink  # the writers load only when a log is written
+
         sink = open_sink(fmt, log_path, metadata, storage, latched=latched)
     with sink if sink is not None else nullcontext():
         state: ServoState | None = None

@@ -17,6 +17,10 @@ from avs_cli.errors import LogError
 
 #: Metadata key holding the fully resolved scenario YAML (the MCAP sink's key, too).
 SCENARIO_YAML_KEY: Final = "scenario_yaml"
+#: Name of the MCAP metadata record that holds the run's metadata (the scenario YAML, ...).
+METADATA_NAME: Final = "avs"
+#: The file that makes a directory a ROS 2 bag.
+ROSBAG2_METADATA: Final = "metadata.yaml"
 #: Files a ROS 2 bag directory written by rosbags holds.
 _ROSBAG2_SUFFIXES: Final = frozenset({".yaml", ".mcap", ".db3", ".db3-journal", ".db3-wal", ".tmp"})
 

@@ -22,7 +22,7 @@ from rosbags.highlevel import AnyReader
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError, LogWarning
 from avs_cli.logio import ros1_recover
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
+from avs_cli.logio.bag_common import ROSBAG2_METADATA, SCENARIO_YAML_KEY
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
     SCENE_TOPICS,
@@ -39,8 +39,6 @@ from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
 from avs_cli.logio.unwire import MessageDecoder
 
-#: The file that makes a directory a ROS 2 bag.
-ROSBAG2_METADATA: Final = "metadata.yaml"
 
 
 @contextmanager

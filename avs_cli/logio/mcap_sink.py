@@ -30,6 +30,7 @@ from mcap.writer import CompressionType, Writer
 from avs_cli import __version__
 from avs_cli.errors import LogError
 from avs_cli.logio import msgs
+from avs_cli.logio.bag_common import METADATA_NAME
 from avs_cli.logio.convert import Serialized, typestore
 from avs_cli.logio.records import Scene
 from avs_cli.logio.safe_io import new_file, output_error
@@ -37,8 +38,6 @@ from avs_cli.logio.sink import _KEPT, SinkBase
 
 Compression = Literal["zstd", "lz4", "none"]
 
-#: Name of the MCAP metadata record with the run's key/value metadata.
-METADATA_NAME: Final = "avs"
 #: Uncompressed chunk size [bytes]. A chunk reaches the disk only when complete, so this is
 #: what a killed run can lose: 1 MiB is ~4 ticks of 512x512 mono8, well under a second at 30 Hz.
 CHUNK_SIZE_BYTES: Final = 1024 * 1024

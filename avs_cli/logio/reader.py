@@ -44,8 +44,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema, Statistics, 
 
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import LogError, LogWarning
-from avs_cli.logio import bag_reader, ros1_recover
-from avs_cli.logio.bag_common import SCENARIO_YAML_KEY
+from avs_cli.logio.bag_common import METADATA_NAME, ROSBAG2_METADATA, SCENARIO_YAML_KEY
 from avs_cli.logio.checksum import crc32
 from avs_cli.logio.convert import (
     REQUIRED_TICK_TOPICS,
@@ -60,9 +59,16 @@ from avs_cli.logio.convert import (
     servo_step_from_message,
     tick_from_messages,
 )
-from avs_cli.logio.mcap_sink import METADATA_NAME
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
+
+
+def _bag_reader() -> Any:
+    """The ROS bag readers, imported when a bag is read (they load rosbags' readers and YAML)."""
+    from avs_cli.logio import bag_reader
+
+    return bag_reader
+
 
 MAGIC: Final = b"\x89MCAP0\r\n"
 #: The first line of every ROS 1 bag (format 2.0).
@@ -421,12 +427,12 @@ def log_format(path: str | Path) -> LogFormat:
     """What ``path`` is: "mcap", "rosbag2" (a bag directory) or "rosbag1"; LogError otherwise."""
     path = Path(path)
     if path.is_dir():
-        if (path / bag_reader.ROSBAG2_METADATA).is_file():
+        if (path / ROSBAG2_METADATA).is_file():
             return "rosbag2"
         if _unfinished_rosbag2_storage(path) is not None:
             return "mcap"
-        raise LogError(f"{path} is a directory but not a ROS 2 bag (no {bag_reader.ROSBAG2_METADATA})")
-    if path.name == bag_reader.ROSBAG2_METADATA or path.suffix == ".db3":
+        raise LogError(f"{path} is a directory but not a ROS 2 bag (no {ROSBAG2_METADATA})")
+    if path.name == ROSBAG2_METADATA or path.suffix == ".db3":
         return log_format(path.parent)
     try:
         with open(path, "rb") as f:
@@ -469,6 +475,8 @@ def is_truncated(path: str | Path) -> bool:
     opens has its metadata.yaml (a killed MCAP-storage one is read as its MCAP file).
     """
     if _is_bag(path):
+        from avs_cli.logio import ros1_recover  # rosbags' ROS 1 reader, for a bag only
+
         return Path(path).is_file() and ros1_recover.is_unindexed(path)
     with _RecordScan(_mcap_file(path)) as scan:
         return not scan.has_footer()
@@ -559,7 +567,7 @@ def _read_ticks(path: str | Path, complete: bool, keep_messages: bool) -> Iterat
     """The ticks, with their recorded messages if ``keep_messages`` (else ``messages=()``:
     :func:`read_ticks` does not collect what it would throw away)."""
     if _is_bag(path):
-        for tick, messages in bag_reader.read_bag_ticks(Path(path), keep_messages):
+        for tick, messages in _bag_reader().read_bag_ticks(Path(path), keep_messages):
             yield RecordedTick(tick, messages)
         return
     mcap_path = _mcap_file(path)
@@ -611,7 +619,7 @@ def read_steps(path: str | Path, topic: str) -> Iterator[tuple[int, ServoStep]]:
     without the topic yields nothing.
     """
     if _is_bag(path):
-        yield from bag_reader.read_bag_steps(Path(path), topic)
+        yield from _bag_reader().read_bag_steps(Path(path), topic)
         return
     decode = cdr_decoder()
     with _RecordScan(_mcap_file(path)) as scan:
@@ -632,9 +640,9 @@ def read_metadata(path: str | Path) -> dict[str, str]:
     custom_data; a ROS 1 bag has only the scenario, from its /avs/scenario message)."""
     fmt = log_format(path)
     if fmt == "rosbag2":
-        return bag_reader.read_bag_custom_data(Path(path))
+        return _bag_reader().read_bag_custom_data(Path(path))
     if fmt == "rosbag1":
-        return {SCENARIO_YAML_KEY: bag_reader.read_bag_scenario_yaml(Path(path))}
+        return {SCENARIO_YAML_KEY: _bag_reader().read_bag_scenario_yaml(Path(path))}
     with _RecordScan(_mcap_file(path)) as scan:
         for record in scan.records(open_chunks=False):
             if isinstance(record, Metadata) and record.name == METADATA_NAME:
@@ -655,7 +663,7 @@ def read_scene_messages(path: str | Path) -> tuple[Serialized, ...]:
     of the topics has another type.
     """
     if _is_bag(path):
-        return bag_reader.read_bag_scene_messages(Path(path))
+        return _bag_reader().read_bag_scene_messages(Path(path))
     with _RecordScan(_mcap_file(path)) as scan:
         counts = _summary_topic_counts(scan) if scan.has_footer() else None
         found: list[tuple[str, str, Message]] | None
@@ -768,7 +776,7 @@ def _scene_selection(path: Path, found: list[tuple[str, str, Message]]) -> tuple
 def read_scenario_yaml(path: str | Path) -> str:
     """The fully resolved scenario YAML the run was made from (its /avs/scenario message)."""
     if _is_bag(path):
-        return bag_reader.read_bag_scenario_yaml(Path(path))
+        return _bag_reader().read_bag_scenario_yaml(Path(path))
     with _RecordScan(_mcap_file(path)) as scan:
         for channel, _, message in scan.messages():
             if channel.topic == TOPIC_SCENARIO:
@@ -818,7 +826,7 @@ def summarize(path: str | Path, verify: bool = False) -> LogSummary:
 
 
 def _bag_summary(path: Path, fmt: LogFormat, from_storage: bool = False) -> LogSummary:
-    topics, start_ns, end_ns = bag_reader.bag_topic_counts(path, from_storage)
+    topics, start_ns, end_ns = _bag_reader().bag_topic_counts(path, from_storage)
     return LogSummary(
         topics=tuple(TopicSummary(topic, msgtype, count) for topic, msgtype, count in topics),
         message_count=sum(count for _, _, count in topics),
