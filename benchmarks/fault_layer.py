@@ -32,7 +32,7 @@ import numpy as np
 from avs_cli.core.monitor import MonitorConfig
 from avs_cli.core.recovery import RecoveryConfig
 from avs_cli.core.step import initial_state, servo_step
-from avs_cli.experiment import build
+from avs_cli.experiment import build, plant
 from avs_cli.experiment.run import CameraNoise
 from avs_cli.experiment.scenario import load_scenario
 from avs_cli.sim import faults as F
@@ -79,7 +79,7 @@ def main() -> None:
     results: dict[str, list[float]] = {}
     wall: dict[str, list[float]] = {}
     first_tick: dict[str, list[float]] = {}
-    with World(build.sim_config(scenario)) as world:
+    with World(plant.sim_config(scenario)) as world:
         for _ in range(args.repeats):
             cpu, w = timed(lambda k: world.render() if sensor is None else sensor(world.render()), args.ticks)
             results.setdefault("render alone", []).append(cpu)

@@ -32,7 +32,7 @@ import numpy as np
 
 from avs_cli.core import tracker as trk
 from avs_cli.core.step import initial_state, servo_step
-from avs_cli.experiment import build
+from avs_cli.experiment import build, plant
 from avs_cli.experiment.run import run_scenario
 from avs_cli.experiment.scenario import load_scenario, scenario_from_mapping
 from avs_cli.sim.world import World
@@ -51,7 +51,7 @@ def lockstep(path: Path, duration: float | None) -> dict:
     s = _scenario(path, duration, "pybullet")
     params = build.servo_params(s)
     rad_per_unit = build.joint_unit_in_rad(s.units.joint)
-    with World(build.sim_config(s)) as world:
+    with World(plant.sim_config(s)) as world:
         yy, xx = np.mgrid[0 : s.camera.height_px, 0 : s.camera.width_px]
         image_pb = world.render_pybullet()
         image_w = world.render_warp()

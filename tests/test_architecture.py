@@ -43,9 +43,15 @@ def test_no_layer_imports_what_is_above_or_beside_it(layer):
     assert not offenders, "\n".join(offenders)
 
 
-def test_importing_the_servo_step_loads_neither_pybullet_nor_the_simulation():
+@pytest.mark.parametrize("modules", [
+    "avs_cli.core.step, avs_cli.core.tracker",
+    # the offline re-run (avs reprocess, avs compare --offline): recorded images and commands
+    # through the servo, with its parameters from experiment.build; the plant is experiment.plant
+    "avs_cli.experiment.reprocess, avs_cli.experiment.offline_batch, avs_cli.experiment.build",
+])
+def test_importing_the_servo_step_loads_neither_pybullet_nor_the_simulation(modules):
     code = (
-        "import sys, avs_cli.core.step, avs_cli.core.tracker;"
+        f"import sys, {modules};"
         "bad = [m for m in sys.modules if m == 'pybullet' or m.startswith('avs_cli.sim')];"
         "print(bad); sys.exit(1 if bad else 0)"
     )

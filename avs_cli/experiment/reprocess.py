@@ -77,9 +77,9 @@ from avs_cli.experiment.scenario import (
 )
 from avs_cli.logio import reader
 from avs_cli.logio.frames import ServoFrame, read_servo_frames
+from avs_cli.logio.reader import LogFormat
 from avs_cli.logio.records import Tick
 from avs_cli.logio.safe_io import check_apart, create_run_folder, write_atomic
-from avs_cli.logio.reader import LogFormat
 
 #: Top-level scenario sections an offline re-run may change; the rest is fixed by the recording.
 OFFLINE_SECTIONS = ("controller", "estimator", "tracker", "features", "tolerances")

@@ -23,7 +23,7 @@ import numpy as np
 
 from avs_cli import __version__
 from avs_cli.core.step import initial_state, servo_no_frame, servo_step, servo_update, track_image
-from avs_cli.experiment import build
+from avs_cli.experiment import build, plant
 from avs_cli.experiment.fault_metrics import fault_summary
 from avs_cli.experiment.metrics import strict_json_values, summarize, summary_json
 from avs_cli.experiment.plots import affine_figure, points_figure
@@ -211,12 +211,12 @@ def _run_in(
     clock = time.perf_counter
     metadata = {"scenario_yaml": yaml_text, "avs_version": __version__, "scenario_name": scenario.name}
 
-    with World(build.sim_config(scenario)) as world, (
+    with World(plant.sim_config(scenario)) as world, (
         open_sink(scenario.log.format, log_path, metadata, scenario.log.storage, log_scene(world, scenario))
         if log else DiscardSink()
     ) as sink:
         controlled = world.controlled_joints
-        injector = build.fault_injector(scenario)
+        injector = plant.fault_injector(scenario)
         image, injected = _observe_faulted(world, noise, injector, 0)
         state = initial_state(image, params)
         study = StudyRecorder(world, scenario, state.affine, params.features)

@@ -14,7 +14,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Final
+from typing import Any
 
 import yaml
 from rosbags.highlevel import AnyReader
@@ -38,7 +38,6 @@ from avs_cli.logio.convert import (
 from avs_cli.logio.msgs import SERVO_STEP_TYPE
 from avs_cli.logio.records import Tick
 from avs_cli.logio.unwire import MessageDecoder
-
 
 
 @contextmanager

@@ -326,10 +326,10 @@ def test_the_differing_box_holds_every_pixel_off_the_level_and_little_more(shape
 
 
 def test_a_noise_free_render_is_filtered_near_the_target_only_and_exactly():
-    from avs_cli.experiment import build
+    from avs_cli.experiment import plant
     from avs_cli.experiment.scenario import load_scenario
 
-    with World(build.sim_config(load_scenario(PAPER_BLUR))) as paper:
+    with World(plant.sim_config(load_scenario(PAPER_BLUR))) as paper:
         image = paper.render()  # 512 x 512, the target 177 px across
     for length_px, angle_deg in ((7, 30.0), (31, 30.0), (15, 0.0)):
         line = F._line_filter(length_px, angle_deg)
@@ -364,12 +364,12 @@ def test_a_blur_told_where_the_render_drew_is_bit_for_bit_the_whole_images_filte
 
 
 def test_the_warp_camera_says_where_it_drew_and_the_fault_layer_blurs_from_it_exactly():
-    from avs_cli.experiment import build
+    from avs_cli.experiment import plant
     from avs_cli.experiment.scenario import load_scenario
     from avs_cli.sim.warp_camera import BACKGROUND_GREY
 
     blur = F.Blur(ALWAYS, length_px=31, angle_deg=60.0)
-    with World(build.sim_config(load_scenario(PAPER_BLUR))) as paper:
+    with World(plant.sim_config(load_scenario(PAPER_BLUR))) as paper:
         image = paper.render()
         x, y, w, h = paper.drawn_box()
         outside = np.ones(image.shape, bool)
