@@ -28,7 +28,7 @@ from typing import Literal
 
 import numpy as np
 
-from avs_cli.core.linalg import pinv_damped, pinv_truncated
+from avs_cli.core.linalg import frobenius, identity, pinv_damped, pinv_truncated
 
 ControlLaw = Literal["eq5", "eq13", "eq14", "oracle_ibvs"]
 LimitMode = Literal["scale", "clip"]
@@ -68,7 +68,7 @@ def control_eq5(
     """Eq. (5): feed-forward + redundancy + feedback on the point coordinates (m,)."""
     J_pinv = pinv_truncated(J_x_hat, rcond)
     n = J_x_hat.shape[1]
-    N = np.eye(n) - J_pinv @ J_x_hat
+    N = identity(n) - J_pinv @ J_x_hat
     return J_pinv @ (x_d_next - x_d) + N @ k_r + J_pinv @ (K_x @ (x_d_next - x))
 
 
@@ -77,7 +77,7 @@ def control_eq13(
 ) -> np.ndarray:
     """Eq. (13): affine features only, with the redundancy term N_a k_r."""
     J_a_pinv = pinv_truncated(J_a_hat, rcond)
-    N_a = np.eye(J_a_hat.shape[1]) - J_a_pinv @ J_a_hat
+    N_a = identity(J_a_hat.shape[1]) - J_a_pinv @ J_a_hat
     return J_a_pinv @ (K_a @ e_a) + N_a @ k_r
 
 
@@ -109,10 +109,10 @@ def eq14_terms(
     """The two terms of eq. (14): u_a = Ĵ_a⁺ K_a e_a and the point term
     u_null = N_a {Ĵ_x N_a}⁺ {K_x e_x - Ĵ_x u_a}; u = u_a + u_null."""
     J_a_pinv = pinv_truncated(J_a_hat, rcond)
-    N_a = np.eye(J_a_hat.shape[1]) - J_a_pinv @ J_a_hat
+    N_a = identity(J_a_hat.shape[1]) - J_a_pinv @ J_a_hat
     u_a = J_a_pinv @ (K_a @ e_a)
     M = J_x_hat @ N_a
-    J_x_norm = float(np.linalg.norm(J_x_hat))  # Frobenius: a cheap upper bound of ‖Ĵ_x‖₂
+    J_x_norm = frobenius(J_x_hat)  # Frobenius: a cheap upper bound of ‖Ĵ_x‖₂
     M_inv = pinv_damped(M, null_damping, rcond, scale=J_x_norm)
     return u_a, N_a @ (M_inv @ (K_x @ e_x - J_x_hat @ u_a))
 
@@ -125,8 +125,8 @@ def control_oracle_ibvs(J_x_true: np.ndarray, e_x: np.ndarray, K_x: np.ndarray, 
 
 def null_share(u: np.ndarray, u_null: np.ndarray) -> float:
     """‖u_null‖ / ‖u‖: the point term's share of the command (0 for u = 0)."""
-    norm = float(np.linalg.norm(u))
-    return float(np.linalg.norm(u_null)) / norm if norm > 0.0 else 0.0
+    norm = frobenius(u)
+    return frobenius(u_null) / norm if norm > 0.0 else 0.0
 
 
 #: per-joint frequencies of the probing signal [cycles per tick]: distinct, incommensurate

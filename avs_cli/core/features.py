@@ -106,7 +106,7 @@ def fit_affine(points: np.ndarray, model: AffineModel, config: FeatureConfig) ->
     d = B[0]
     A = B[1:3].T
     residual = X - model.X_d_tilde @ B
-    residual_rms = float(np.sqrt(np.mean(residual**2)))
+    residual_rms = math.sqrt(np.add.reduce(residual**2, axis=None) / residual.size)  # np.mean's sum
     det_A = float(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])
     valid = (not model.collinear) and det_A > 0.0
     lam = math.sqrt(det_A) if det_A > 0.0 else 0.0

@@ -8,7 +8,34 @@ through the SVD as V diag(s / (s² + μ²)) Uᵀ.
 
 from __future__ import annotations
 
+import math
+from functools import lru_cache
+
 import numpy as np
+
+_TINY = np.finfo(float).tiny
+
+
+@lru_cache(maxsize=16)
+def identity(n: int) -> np.ndarray:
+    """I (n, n), one read-only array per n (the null-space projectors I - J⁺J of every tick)."""
+    eye = np.eye(n)
+    eye.setflags(write=False)
+    return eye
+
+
+def frobenius(M: np.ndarray) -> float:
+    """‖M‖_F: what ``np.linalg.norm(M)`` returns (√ of the same dot product), without its
+    dispatch."""
+    flat = M.ravel(order="K")  # the order norm sums in
+    return math.sqrt(flat.dot(flat))
+
+
+def condition(M: np.ndarray) -> float:
+    """s_max / s_min of a finite M from its singular values alone: what ``np.linalg.cond(M)``
+    returns (inf where s_min = 0), without its dispatch."""
+    s = np.linalg.svd(M, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0.0 else math.inf
 
 
 def pinv_truncated(M: np.ndarray, rcond: float, scale: float = 0.0) -> np.ndarray:
@@ -19,7 +46,7 @@ def pinv_truncated(M: np.ndarray, rcond: float, scale: float = 0.0) -> np.ndarra
     affine task leaves the points nothing to do, and its own s_max is then round-off too, so
     the cut-off is taken relative to ‖Ĵ_x‖ instead."""
     U, s, Vt = np.linalg.svd(M, full_matrices=False)
-    if s.size == 0 or s[0] <= np.finfo(float).tiny:  # all zero (or subnormal): nothing to invert
+    if s.size == 0 or s[0] <= _TINY:  # all zero (or subnormal): nothing to invert
         return np.zeros(M.shape[::-1])
     keep = s > rcond * max(s[0], scale)
     s_inv = np.zeros_like(s)
@@ -36,7 +63,7 @@ def pinv_damped(M: np.ndarray, mu: float, rcond: float, scale: float = 0.0) -> n
     if mu == 0.0:
         return pinv_truncated(M, rcond, scale)
     U, s, Vt = np.linalg.svd(M, full_matrices=False)
-    if s.size == 0 or s[0] <= np.finfo(float).tiny:  # all zero (or subnormal): nothing to invert
+    if s.size == 0 or s[0] <= _TINY:  # all zero (or subnormal): nothing to invert
         return np.zeros(M.shape[::-1])
     keep = s > rcond * max(s[0], scale)
     s_inv = np.where(keep, s / (s**2 + mu**2), 0.0)

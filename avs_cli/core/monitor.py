@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from avs_cli.core.linalg import condition
+
 STOP_REASONS = ("no_points", "error_growth", "clipped_streak", "command_limit", "ill_conditioned", "non_finite")
 
 
@@ -105,13 +107,13 @@ def after_control(state: MonitorState, config: MonitorConfig, step: int, u: np.n
         return Verdict(state, True, state.stop_reason)
     clipped_ticks = state.clipped_ticks + 1 if clipped else 0
     reason = ""
-    if not (np.all(np.isfinite(u)) and all(np.all(np.isfinite(J)) for J in J_hats)):
+    if not (np.isfinite(u).all() and all(np.isfinite(J).all() for J in J_hats)):
         reason = "non_finite"
     elif config.clipped_streak_ticks > 0 and clipped_ticks >= config.clipped_streak_ticks:
         reason = "clipped_streak"
     elif config.max_command > 0.0 and u.size and float(np.max(np.abs(u))) > config.max_command:
         reason = "command_limit"
-    elif config.max_condition > 0.0 and np.linalg.cond(J_hats[0]) > config.max_condition:
+    elif config.max_condition > 0.0 and condition(J_hats[0]) > config.max_condition:
         reason = "ill_conditioned"
     new = MonitorState(state.blind_ticks, clipped_ticks, state.errors_px, reason, step if reason else -1)
     return Verdict(new, bool(reason), reason)

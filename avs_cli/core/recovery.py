@@ -25,6 +25,7 @@ only the images and the tracker's own past.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -96,12 +97,20 @@ def _predict(src: np.ndarray, dst: np.ndarray, held: np.ndarray, which: np.ndarr
     return None if params is None else similarity_apply(params, src[which])
 
 
+@lru_cache(maxsize=8)
+def _off_diagonal(count: int) -> np.ndarray:
+    """(count, count) 1.0 off the diagonal, 0.0 on it (read-only)."""
+    ones = 1.0 - np.eye(count)
+    ones.setflags(write=False)
+    return ones
+
+
 def _leave_one_out_residuals(previous: np.ndarray, points: np.ndarray, held: np.ndarray) -> np.ndarray:
     """(P,) distance [px] of each held point from where the similarity fitted to the *other* held
     points (previous → points) puts it; inf for points not held. All P fits at once, in closed
     form (centred sums: a = Σ X·Y / Σ|X|², b = Σ X×Y / Σ|X|², t = ȳ - [[a, -b], [b, a]] x̄)."""
     count = len(points)
-    M = np.where(np.eye(count, dtype=bool), 0.0, held.astype(float)[None, :])  # fit i: others held
+    M = _off_diagonal(count) * held  # fit i: the others that are held (1.0 or 0.0)
     n = M.sum(axis=1)
     x, y = previous, points
     mx, my = (M @ x) / n[:, None], (M @ y) / n[:, None]
@@ -158,13 +167,13 @@ def track_checked(
     status = np.where(lost, TRACK_LOST_SCORE, TRACK_HELD).astype(np.uint8)
     if not config.tracks:
         return new_state, points, scores, lost, status
-    points, scores, lost = points.copy(), scores.copy(), lost.copy()
+    # track's arrays are its own (the new state holds a copy of the points): changed in place
     if config.consistency_px > 0.0:
         jumped = consistency_losses(previous, points, ~lost, config.consistency_px)
         points[jumped] = previous[jumped]  # a lost template keeps its last position
         lost |= jumped
         status[jumped] = TRACK_LOST_JUMP
-    if config.reacquire_search_px > 0 and np.any(lost) and state.wide_tiles is not None:
+    if config.reacquire_search_px > 0 and lost.any() and state.wide_tiles is not None:
         _reacquire(state, image, tconfig, config, points, scores, lost, status)
     return replace(new_state, positions=points.copy()), points, scores, lost, status
 

@@ -24,6 +24,7 @@ templates, step 2 may fit the held points only, and the monitor may hold (u = 0 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -53,7 +54,7 @@ from avs_cli.core.features import (
     feature_origin,
     fit_affine,
 )
-from avs_cli.core.linalg import pinv_damped, pinv_truncated
+from avs_cli.core.linalg import frobenius, identity, pinv_damped, pinv_truncated
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import ServoError
 
@@ -175,9 +176,9 @@ def _control(params: ServoParams, J_a: np.ndarray, J_x: np.ndarray, e_a, e_x, x,
     if c.law == "eq14":
         u_a, u_null = eq14_terms(J_a, J_x, e_a, e_x, c.K_a, K_x, c.rcond, c.null_damping)
         if k_r_given is not None:  # the redundancy left after both tasks (7 joints)
-            N_a = np.eye(n) - pinv_truncated(J_a, c.rcond) @ J_a
+            N_a = identity(n) - pinv_truncated(J_a, c.rcond) @ J_a
             M = J_x @ N_a
-            N_2 = np.eye(n) - pinv_damped(M, c.null_damping, c.rcond, float(np.linalg.norm(J_x))) @ M
+            N_2 = identity(n) - pinv_damped(M, c.null_damping, c.rcond, frobenius(J_x)) @ M
             u_null = u_null + N_a @ N_2 @ k_r
         return u_a + u_null, u_null
     no_null = np.zeros(n)
@@ -270,7 +271,7 @@ def servo_update(
     x_a = fit.x_a if (fit.valid or state.x_a_prev is None) else state.x_a_prev
     trusted = fit.valid and points_used >= rec.MIN_AFFINE_POINTS
     residual = (state.points_desired - points_ctrl)[held]
-    error_rms = float(np.sqrt(np.mean(residual**2) * 2.0)) if residual.size else 0.0
+    error_rms = math.sqrt(np.add.reduce(residual**2, axis=None) / residual.size * 2.0) if residual.size else 0.0
     verdict = mon.before_control(state.monitor, params.monitor, state.step, trusted, error_rms)
 
     est_a, est_x = state.est_a, state.est_x
@@ -282,9 +283,9 @@ def servo_update(
             skip_reason = "stopped"
         elif not fit.valid:
             skip_reason = "degenerate"
-        elif bool(np.any(lost)):
+        elif bool(lost.any()):
             skip_reason = "lost"
-        elif bool(np.any(status == rec.TRACK_REACQUIRED)):
+        elif bool((status == rec.TRACK_REACQUIRED).any()):
             skip_reason = "reacquired"
         skipped = skip_reason != ""
         if not skipped:

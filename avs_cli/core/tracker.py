@@ -342,30 +342,35 @@ def track(
     half, reach = side // 2, config.search_px
     span = 2 * reach + side  # side of the region of an unclipped window
     count = state.templates.shape[0]
-    points = state.positions.copy()
-    scores = np.full(count, math.nan)
-    lost = np.ones(count, dtype=bool)
-    centres = np.rint(state.positions - state.offsets).astype(int)
-    # inclusive search windows (column, row) of template centres, clipped to the image
-    lows = np.maximum(centres - reach, half).tolist()
-    highs = np.minimum(centres + reach, np.array(image.shape[::-1]) - 1 - half).tolist()
-    windows = [
-        (col_lo, row_lo, col_hi, row_hi) if col_lo <= col_hi and row_lo <= row_hi else None
-        for (col_lo, row_lo), (col_hi, row_hi) in zip(lows, highs)
-    ]
+    # Python floats from here on: the same IEEE double operations as numpy's, in the same
+    # order (so the same bits), without a numpy call per template
+    positions = state.positions.tolist()
+    offsets = state.offsets.tolist()
+    col_max, row_max = image.shape[1] - 1 - half, image.shape[0] - 1 - half
+    # inclusive search windows (column, row) of template centres, clipped to the image;
+    # round() rounds half to even, as np.rint
+    windows: list[tuple[int, int, int, int] | None] = []
+    for (x, y), (ox, oy) in zip(positions, offsets):
+        col, row = round(x - ox), round(y - oy)
+        col_lo, row_lo = max(col - reach, half), max(row - reach, half)
+        col_hi, row_hi = min(col + reach, col_max), min(row + reach, row_max)
+        windows.append((col_lo, row_lo, col_hi, row_hi) if col_lo <= col_hi and row_lo <= row_hi else None)
     minima = _minima(image, state, windows, span) if _sad is None else _sad.best(
         np.ascontiguousarray(image), image.shape[1], np.ascontiguousarray(state.templates), side, windows
     )
+    scores = [math.nan] * count
+    lost = [True] * count
+    area = side * side
     for i, (window, minimum) in enumerate(zip(windows, minima)):
         if window is None or minimum is None:
             continue
         col, row, sub_col, sub_row, sad = _refine(*minimum, config)
-        scores[i] = sad / (side * side)
-        if scores[i] <= config.lost_score:
+        score = scores[i] = sad / area
+        if score <= config.lost_score:
             lost[i] = False
             # (corner + integer) + sub-pixel, then the offset: this order keeps the points
             # bit-identical to those of earlier runs (floats are not associative)
-            match = np.array([window[0] + col + sub_col, window[1] + row + sub_row])
-            points[i] = match + state.offsets[i]
+            positions[i] = [(window[0] + col + sub_col) + offsets[i][0], (window[1] + row + sub_row) + offsets[i][1]]
+    points = np.array(positions, dtype=float).reshape(count, 2)
     new_state = replace(state, positions=points.copy())
-    return new_state, points, scores, lost
+    return new_state, points, np.array(scores, dtype=float), np.array(lost, dtype=bool)

@@ -1,0 +1,42 @@
+"""The small helpers the control laws and the monitor call every tick return numpy's own
+numbers, bit for bit: the servo's logs must not change by a speed-up."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from avs_cli.core.linalg import condition, frobenius, identity
+
+FINITE = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
+SHAPES = st.tuples(st.integers(1, 8), st.integers(1, 8))
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(float, SHAPES, elements=FINITE), st.booleans())
+def test_frobenius_is_numpys_norm_bit_for_bit(M, transposed):
+    M = M.T if transposed else M  # a non-contiguous view sums in numpy's order too
+    assert frobenius(M) == np.linalg.norm(M)
+    assert frobenius(M[0]) == np.linalg.norm(M[0])
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(float, SHAPES, elements=FINITE))
+def test_condition_is_numpys_cond_bit_for_bit(M):
+    expected = np.linalg.cond(M)
+    got = condition(M)
+    assert got == expected or (math.isinf(got) and math.isinf(expected))
+
+
+def test_condition_of_a_singular_matrix_is_infinite_as_numpys():
+    for M in (np.zeros((4, 7)), np.array([[1.0, 2.0], [2.0, 4.0]])):
+        assert condition(M) == np.linalg.cond(M) or math.isinf(np.linalg.cond(M))
+    assert math.isinf(condition(np.zeros((4, 7))))
+
+
+def test_identity_is_a_shared_read_only_eye():
+    eye = identity(7)
+    assert eye is identity(7)
+    assert np.array_equal(eye, np.eye(7)) and not eye.flags.writeable
