@@ -72,6 +72,7 @@ from avs_cli.experiment.metrics import phases
 from avs_cli.experiment.scenario import (
     Scenario,
     apply_override,
+    load_resolved_yaml,
     resolved_yaml,
     scenario_from_mapping,
 )
@@ -143,7 +144,7 @@ def scenario_with_overrides(
         raw = copy.deepcopy(parsed)
     else:
         try:
-            raw = yaml.safe_load(yaml_text)
+            raw = load_resolved_yaml(yaml_text)
         except yaml.YAMLError:
             raise ScenarioError(f"{source}: not valid YAML") from None
     if not isinstance(raw, dict):
@@ -588,7 +589,7 @@ def reprocess_many(
     log = Path(log)
     _check_not_a_reprocess_log(log)
     recorded_yaml, rec_scenario = recorded_scenario(log)
-    parsed = yaml.safe_load(recorded_yaml)  # once: recorded_scenario has validated it
+    parsed = load_resolved_yaml(recorded_yaml)  # once: recorded_scenario has validated it
     scenarios = [
         scenario_with_overrides(recorded_yaml, o, f"{log} (embedded scenario)", parsed) for o in override_sets
     ]

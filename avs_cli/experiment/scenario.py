@@ -457,3 +457,16 @@ def resolved_yaml(scenario: Scenario) -> str:
     """The fully resolved scenario (every default filled in) as YAML."""
     data = scenario.model_dump(mode="json", by_alias=True)
     return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+
+
+#: libyaml's safe loader where PyYAML was built with it: the same constructors and resolver as
+#: ``yaml.SafeLoader`` (so the same data), its scanner and parser in C
+_FAST_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def load_resolved_yaml(text: str) -> Any:
+    """What ``yaml.safe_load`` makes of a text :func:`resolved_yaml` wrote (a log's embedded
+    scenario), parsed ~7x faster (2 against 15 ms for the paper's) where libyaml is there. A
+    scenario file a user wrote goes through :func:`~.validation.load_yaml` instead (duplicate
+    keys, size limits)."""
+    return yaml.load(text, Loader=_FAST_SAFE_LOADER)

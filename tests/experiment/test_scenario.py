@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from avs_cli.errors import ScenarioError
-from avs_cli.experiment.scenario import load_scenario, resolved_yaml, scenario_from_yaml
+from avs_cli.experiment.scenario import load_resolved_yaml, load_scenario, resolved_yaml, scenario_from_yaml
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PAPER = SCENARIOS / "hosoda1998.yaml"
@@ -43,6 +43,16 @@ def test_the_resolved_scenario_round_trips_through_yaml():
     s = load_scenario(PAPER)
     again = scenario_from_yaml(resolved_yaml(s))
     assert again == s
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.rglob("*.yaml")), ids=lambda p: p.relative_to(SCENARIOS).as_posix())
+def test_libyamls_loader_gives_what_safe_load_gives(path):
+    # the re-run parses a log's embedded scenario (resolved_yaml's output) with libyaml's loader
+    texts = [path.read_text()]
+    if path.parent == SCENARIOS:
+        texts.append(resolved_yaml(load_scenario(path)))
+    for text in texts:
+        assert load_resolved_yaml(text) == yaml.safe_load(text)
 
 
 def test_a_set_override_goes_through_the_same_validation():
