@@ -112,15 +112,20 @@ def _leave_one_out_residuals(previous: np.ndarray, points: np.ndarray, held: np.
     count = len(points)
     M = _off_diagonal(count) * held  # fit i: the others that are held (1.0 or 0.0)
     n = M.sum(axis=1)
+    n_column = n[:, None]
     x, y = previous, points
-    mx, my = (M @ x) / n[:, None], (M @ y) / n[:, None]
+    mx, my = (M @ x) / n_column, (M @ y) / n_column
+    (x0, x1), (y0, y1), (mx0, mx1), (my0, my1) = x.T, y.T, mx.T, my.T  # column views
     sxx = M @ np.einsum("ij,ij->i", x, x) - n * np.einsum("ij,ij->i", mx, mx)
     sdot = M @ np.einsum("ij,ij->i", x, y) - n * np.einsum("ij,ij->i", mx, my)
-    scross = M @ (x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0]) - n * (mx[:, 0] * my[:, 1] - mx[:, 1] * my[:, 0])
+    scross = M @ (x0 * y1 - x1 * y0) - n * (mx0 * my1 - mx1 * my0)
     with np.errstate(divide="ignore", invalid="ignore"):
         a, b = sdot / sxx, scross / sxx
-    dx = x - mx
-    predicted = np.column_stack([a * dx[:, 0] - b * dx[:, 1], b * dx[:, 0] + a * dx[:, 1]]) + my
+    dx0, dx1 = x0 - mx0, x1 - mx1
+    predicted = np.empty_like(mx)
+    predicted[:, 0] = a * dx0 - b * dx1
+    predicted[:, 1] = b * dx0 + a * dx1
+    predicted += my
     residual = np.hypot(*(points - predicted).T)
     return np.where(held & np.isfinite(residual), residual, np.inf)
 
@@ -129,7 +134,7 @@ def consistency_losses(previous: np.ndarray, points: np.ndarray, held: np.ndarra
     """(P,) bool: held points that jumped (see the module docstring); ``previous``/``points`` (P, 2)."""
     jumped = np.zeros(len(points), bool)
     held = held.copy()
-    while held.sum() > MIN_AFFINE_POINTS:
+    while np.count_nonzero(held) > MIN_AFFINE_POINTS:
         residual = _leave_one_out_residuals(previous, points, held)
         residual[~held] = -np.inf
         worst = int(np.argmax(residual))
