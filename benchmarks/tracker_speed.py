@@ -7,13 +7,24 @@ evicts the caches as the ~10 ms pybullet render of the live loop does. The sweep
 Each row is timed for both searches of the tracker, the compiled one (``avs_cli/core/_sad.c``,
 where it is built) and numpy's, alternated three times, and printed as the median of those
 three medians with their ratio. Also prints the load average, since the machine may be shared.
+
+``python benchmarks/tracker_speed.py --log LOG [--against DIR] [--repeats N]`` times instead
+the frames a run recorded: every 5th of LOG's first 1500 ticks, each tracked from the state
+the run had there (the tracker's own, replayed), µs per ``track`` call as the median of 7
+passes. With ``--against DIR`` (a folder holding another ``avs_cli``, e.g. ``git archive REV
+avs_cli | tar -x -C DIR``, with its compiled ``_sad`` copied in) it alternates fresh
+interpreters of this tree and of DIR's, N rounds (default 3), and prints both and their ratio.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+import statistics
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -89,5 +100,63 @@ def main(calls: int) -> None:
     print(f"load average after: {os.getloadavg()}")
 
 
+def recorded_us(log: Path) -> float:
+    """Median of 7 passes, µs per ``track`` call, over the recorded frames (module docstring)."""
+    from avs_cli.core.step import initial_state, track_image
+    from avs_cli.experiment import build
+    from avs_cli.experiment.reprocess import recorded_scenario
+    from avs_cli.logio.frames import read_servo_frames
+
+    params = build.servo_params(recorded_scenario(log)[1])
+    frames = []
+    for k, frame in enumerate(read_servo_frames(log)):
+        if k >= 1500:
+            break
+        if k % 5 == 0:
+            frames.append(np.array(frame.image))
+    state = initial_state(frames[0], params).tracker
+    calls = []
+    for image in frames:
+        calls.append((state, image))
+        state = track_image(state, image, params).tracker
+    passes = []
+    for _ in range(8):  # the first is a warm-up
+        t0 = time.perf_counter()
+        for tracker_state, image in calls:
+            track(tracker_state, image, params.tracker)
+        passes.append(1e6 * (time.perf_counter() - t0) / len(calls))
+    return statistics.median(passes[1:])
+
+
+def recorded_main(log: Path, against: Path | None, repeats: int) -> None:
+    if against is None:
+        print(f"recorded frames of {log}: {recorded_us(log):.1f} µs per track call")
+        return
+    trees = {"this tree": None, str(against): against}
+    results: dict[str, list[float]] = {name: [] for name in trees}
+    for _ in range(repeats):
+        for name, tree in trees.items():
+            env = dict(os.environ)
+            if tree is not None:
+                env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
+            out = subprocess.run([sys.executable, __file__, "--log", str(log)], env=env, check=True,
+                                 capture_output=True, text=True).stdout
+            results[name].append(float(out.split(":")[-1].split()[0]))
+    medians = {name: statistics.median(v) for name, v in results.items()}
+    ratio = statistics.median(a / b for a, b in zip(*results.values()))
+    print(f"recorded frames of {log}, {repeats} alternated rounds: "
+          + ", ".join(f"{name} {us:.1f} µs" for name, us in medians.items())
+          + f" per track call; this tree / other {ratio:.2f}")
+
+
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 2000)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("calls", nargs="?", type=int, default=2000)
+    parser.add_argument("--log", type=Path)
+    parser.add_argument("--against", type=Path)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    if args.log is not None:
+        recorded_main(args.log, args.against, args.repeats)
+    else:
+        main(args.calls)

@@ -8,11 +8,13 @@
  *              the inclusive range of template centres to try, already clipped so that every
  *              template placed there lies inside the image
  *
- * For each template p it computes, in integer arithmetic, the SAD at every candidate centre of
- * its window,
+ * For each template p it finds, in integer arithmetic, the minimum over the candidate centres of
+ * its window of
  *
  *     SAD(u, v) = sum_{r, c < T} | I[v - h + r, u - h + c] - template_p[r, c] |,   h = T / 2,
  *
+ * summing a candidate's rows only while they stay within the best SAD so far (partial
+ * distortion elimination: the same minimum, about half the work on the paper's images),
  * and returns the first minimum in row-major order (smallest row offset, then column offset)
  * as offsets (col, row) from the window's low corner, its SAD, and the SAD of its four
  * neighbours on the surface (left, right, up, down; -1 where the neighbour is outside the
@@ -30,15 +32,19 @@
 #define AVS_SSE2 1
 #endif
 
-/* The SAD of one placement, plain C: any side, any position. */
-static uint32_t sad_plain(const uint8_t *row, Py_ssize_t cols, const uint8_t *tmpl, int side)
+/* The SAD of one placement, plain C: any side, any position. Rows stop once the partial sum
+ * exceeds ``bound``: then UINT32_MAX, which is more than any SAD (255 x side x side). */
+static uint32_t sad_plain(const uint8_t *row, Py_ssize_t cols, const uint8_t *tmpl, int side, uint32_t bound)
 {
     uint32_t total = 0;
-    for (int r = 0; r < side; r++, row += cols, tmpl += side)
+    for (int r = 0; r < side; r++, row += cols, tmpl += side) {
         for (int c = 0; c < side; c++) {
             int d = (int)row[c] - (int)tmpl[c];
             total += (uint32_t)(d < 0 ? -d : d);
         }
+        if (total > bound)
+            return UINT32_MAX;
+    }
     return total;
 }
 
@@ -46,8 +52,10 @@ static uint32_t sad_plain(const uint8_t *row, Py_ssize_t cols, const uint8_t *tm
 /* The SAD of one placement with SSE2 psadbw, for 16 < side <= 32: each row is two 16-byte
  * loads, the second masked to the row's last side - 16 bytes, against the template rows padded
  * with zeros to 32 bytes (``padded``), so the bytes past the row add |0 - 0| = 0. It reads up
- * to 32 - side bytes past each row: the caller uses it only where they lie inside the image. */
-static uint32_t sad_sse2(const uint8_t *row, Py_ssize_t cols, const uint8_t *padded, __m128i mask, int side)
+ * to 32 - side bytes past each row: the caller uses it only where they lie inside the image.
+ * After each row it stops once the partial sum exceeds ``bound`` (then UINT32_MAX, as sad_plain). */
+static uint32_t sad_sse2(const uint8_t *row, Py_ssize_t cols, const uint8_t *padded, __m128i mask, int side,
+                         uint32_t bound)
 {
     __m128i total = _mm_setzero_si128();
     for (int r = 0; r < side; r++, row += cols, padded += 32) {
@@ -55,6 +63,8 @@ static uint32_t sad_sse2(const uint8_t *row, Py_ssize_t cols, const uint8_t *pad
         __m128i b = _mm_and_si128(_mm_loadu_si128((const __m128i *)(row + 16)), mask);
         total = _mm_add_epi64(total, _mm_sad_epu8(a, _mm_loadu_si128((const __m128i *)padded)));
         total = _mm_add_epi64(total, _mm_sad_epu8(b, _mm_loadu_si128((const __m128i *)(padded + 16))));
+        if ((uint32_t)(_mm_cvtsi128_si32(total) + _mm_cvtsi128_si32(_mm_srli_si128(total, 8))) > bound)
+            return UINT32_MAX;
     }
     return (uint32_t)(_mm_cvtsi128_si32(total) + _mm_cvtsi128_si32(_mm_srli_si128(total, 8)));
 }
@@ -73,16 +83,17 @@ typedef struct {
 #endif
 } Search;
 
-/* The SAD of the template centred at (col, row), a centre whose placement lies in the image. */
-static uint32_t sad_at(const Search *s, Py_ssize_t col, Py_ssize_t row)
+/* The SAD of the template centred at (col, row), a centre whose placement lies in the image, or
+ * UINT32_MAX where it exceeds ``bound`` (UINT32_MAX: always the SAD). */
+static uint32_t sad_at(const Search *s, Py_ssize_t col, Py_ssize_t row, uint32_t bound)
 {
     const Py_ssize_t top = row - s->half, left = col - s->half;
     const uint8_t *corner = s->pixels + top * s->cols + left;
 #ifdef AVS_SSE2
     if (s->wide && (top + s->side - 1) * s->cols + left + 32 <= s->len)
-        return sad_sse2(corner, s->cols, s->padded, s->mask, s->side);
+        return sad_sse2(corner, s->cols, s->padded, s->mask, s->side, bound);
 #endif
-    return sad_plain(corner, s->cols, s->tmpl, s->side);
+    return sad_plain(corner, s->cols, s->tmpl, s->side, bound);
 }
 
 static PyObject *best(PyObject *self, PyObject *args)
@@ -142,22 +153,29 @@ static PyObject *best(PyObject *self, PyObject *args)
                 memcpy(search.padded + 32 * r, search.tmpl + r * side, (size_t)side);
         }
 #endif
+        /* Partial distortion elimination, exact: a candidate whose partial sum exceeds the
+         * bound is dropped, and the bound is never below the minimum (it is the SAD of some
+         * candidate: first the window's middle, where the template was last, then the best so
+         * far), so every candidate at the minimum is summed in full and the first of them in
+         * row-major order is kept, as in the full search. */
+        uint32_t bound = sad_at(&search, (col_lo + col_hi) / 2, (row_lo + row_hi) / 2, UINT32_MAX);
         Py_ssize_t best_row = row_lo, best_col = col_lo;
         uint32_t least = UINT32_MAX;
         for (Py_ssize_t row = row_lo; row <= row_hi; row++)
             for (Py_ssize_t col = col_lo; col <= col_hi; col++) {
-                const uint32_t sad = sad_at(&search, col, row);
+                const uint32_t sad = sad_at(&search, col, row, bound);
                 if (sad < least) {
                     least = sad;
+                    bound = sad;
                     best_row = row;
                     best_col = col;
                 }
             }
-        /* the four neighbours on the surface, again: cheaper than keeping the whole surface */
-        long left = best_col > col_lo ? (long)sad_at(&search, best_col - 1, best_row) : -1;
-        long right = best_col < col_hi ? (long)sad_at(&search, best_col + 1, best_row) : -1;
-        long up = best_row > row_lo ? (long)sad_at(&search, best_col, best_row - 1) : -1;
-        long down = best_row < row_hi ? (long)sad_at(&search, best_col, best_row + 1) : -1;
+        /* the four neighbours on the surface, in full, again: cheaper than keeping the surface */
+        long left = best_col > col_lo ? (long)sad_at(&search, best_col - 1, best_row, UINT32_MAX) : -1;
+        long right = best_col < col_hi ? (long)sad_at(&search, best_col + 1, best_row, UINT32_MAX) : -1;
+        long up = best_row > row_lo ? (long)sad_at(&search, best_col, best_row - 1, UINT32_MAX) : -1;
+        long down = best_row < row_hi ? (long)sad_at(&search, best_col, best_row + 1, UINT32_MAX) : -1;
         item = Py_BuildValue("(nnkllll)", best_col - col_lo, best_row - row_lo, (unsigned long)least, left,
                              right, up, down);
         if (item == NULL)

@@ -28,10 +28,14 @@ brute-force SAD and against each other over recorded runs):
 
 - ``_sad.c``, a C extension built at install where a C compiler is (``setup.py``; optional, so
   an install without one still works): per template and candidate, each template row is two
-  SSE2 ``psadbw`` (16 bytes, then the rest of a row of up to 32, masked), and the minimum's four
-  neighbours computed again (the surface is not kept). One :func:`track` of four 21 px templates at ±12 px
-  (625 candidates each) takes 74 µs with it against 211 µs with the numpy search below, 106
-  against 289 µs with the caches evicted first (``benchmarks/tracker_speed.py``, 15 Dec 2026).
+  SSE2 ``psadbw`` (16 bytes, then the rest of a row of up to 32, masked), a candidate's rows
+  summed only while they stay within the best SAD so far (partial distortion elimination,
+  starting from the SAD at the window's middle: exact, since the bound is always some
+  candidate's SAD, so every candidate at the minimum is summed in full and the first in
+  row-major order kept), and the minimum's four neighbours computed again in full (the surface
+  is not kept). One :func:`track` of four 21 px templates at ±12 px (625 candidates each) on the
+  paper run's recorded frames takes 43 µs, 99 µs with the full sum of every candidate
+  (``benchmarks/tracker_speed.py --log``, alternated, 15 Dec 2026).
 - numpy, where the extension is not built: the P search regions are stacked into one (P, 2s+T,
   2s+T) array (s = ``search_px``; a window clipped at the image border fills the top-left
   corner of its slot, and the placements that would see the unused bytes are cut off its SAD

@@ -385,6 +385,38 @@ def test_track_is_bit_identical_to_the_brute_force_reference_also_at_borders_and
         assert lost[-1] and np.isnan(scores[-1])
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    side=st.sampled_from([3, 11, 17, 21, 31, 33]),
+    reach=st.integers(1, 8),
+    period=st.integers(2, 7),
+    levels=st.sampled_from([2, 3, 256]),
+)
+def test_the_search_keeps_the_first_minimum_among_exact_ties(seed, side, reach, period, levels):
+    # A periodic texture of a few grey levels: the template matches exactly, or equally badly,
+    # at several places in its window, and partial sums meet the best-so-far row after row.
+    # The compiled search drops a candidate once its rows exceed the best SAD so far; it must
+    # keep the first minimum in row-major order all the same, as the brute-force reference.
+    rng = np.random.default_rng(seed)
+    tile = rng.integers(0, levels, (period, period)).astype(np.uint8) * (255 // max(levels - 1, 1))
+    size = 2 * (side + reach) + 24
+    base = np.tile(tile, (size // period + 1, size // period + 1))[:size, :size]
+    config = TrackerConfig(template_px=side, search_px=reach, lost_score=255.0)
+    centre = size / 2.0
+    state = register(base, np.array([[centre, centre], [centre - 3.0, centre + 2.0]]), config)
+    image = np.roll(base, (int(rng.integers(-2, 3)), int(rng.integers(-2, 3))), axis=(0, 1))
+    if rng.random() < 0.5:  # and with noise: near-ties
+        image = np.clip(image.astype(int) + rng.integers(-1, 2, image.shape), 0, 255).astype(np.uint8)
+    expected_points, expected_scores, expected_lost = reference_track(state, image, config)
+    for name in SEARCHES:
+        with search(name):
+            _, points, scores, lost = track(state, image, config)
+        assert points.tobytes() == expected_points.tobytes(), name
+        assert scores.tobytes() == expected_scores.tobytes(), name
+        np.testing.assert_array_equal(lost, expected_lost)
+
+
 def test_a_state_registered_with_a_wider_search_tracks_as_one_registered_with_this_search():
     base = textured_base(seed=4)
     points0 = np.array([[100.0, 100.0], [400.0, 120.0], [15.0, 410.0]])
