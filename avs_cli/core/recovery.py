@@ -18,12 +18,13 @@ switchable off in :class:`RecoveryConfig`, what a real experiment needs:
   unknowns of B in eq. (8)), and the lost points' positions replaced by the fitted affine
   prediction A x_id + d for the point task of eq. (14)/(5).
 
-Per-template status codes (``TRACK_*``) go into the ServoStep record. Pure numpy, no truth:
-only the images and the tracker's own past.
+Per-template status codes (``TRACK_*``) go into the ServoStep record. numpy and Python floats, no
+truth: only the images and the tracker's own past.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
@@ -130,8 +131,64 @@ def _leave_one_out_residuals(previous: np.ndarray, points: np.ndarray, held: np.
     return np.where(held & np.isfinite(residual), residual, np.inf)
 
 
+#: [px] a residual this close to ``consistency_px`` is left to the exact check. The two
+#: computations of a residual differ by ~1e-11 px in any view the quick one accepts (it refuses
+#: those whose other points spread over less than 1e-4 of their squared size, where the
+#: uncentred sums of the exact one lose digits): 1e-6 px is five orders of magnitude above that.
+_GUARD_PX = 1e-6
+#: the quick check's smallest accepted spread of the other points, relative to their squared size
+_MIN_SPREAD = 1e-4
+
+
+def _surely_consistent(previous: np.ndarray, points: np.ndarray, held: np.ndarray, limit_px: float) -> bool:
+    """True when :func:`consistency_losses` surely finds no jump: every held point lies more
+    than ``_GUARD_PX`` within ``limit_px`` of where the similarity fitted to the other held points
+    puts it, the fits computed in Python floats in closed form (centred sums) and each well
+    posed. False leaves the decision to the exact check (a residual near or over the limit, a
+    near-degenerate fit, a NaN). Only the decision leaves the check, so it is the same either way."""
+    kept = [i for i, h in enumerate(held.tolist()) if h]
+    if len(kept) <= MIN_AFFINE_POINTS:
+        return True  # the exact check drops nothing either
+    xs, ys = previous.tolist(), points.tolist()
+    bound = limit_px - _GUARD_PX
+    for i in kept:
+        others = [j for j in kept if j != i]
+        n = len(others)
+        mx0 = sum(xs[j][0] for j in others) / n
+        mx1 = sum(xs[j][1] for j in others) / n
+        my0 = sum(ys[j][0] for j in others) / n
+        my1 = sum(ys[j][1] for j in others) / n
+        sxx = sdot = scross = size = 0.0
+        for j in others:
+            (x0, x1), (y0, y1) = xs[j], ys[j]
+            X0, X1, Y0, Y1 = x0 - mx0, x1 - mx1, y0 - my0, y1 - my1
+            sxx += X0 * X0 + X1 * X1
+            sdot += X0 * Y0 + X1 * Y1
+            scross += X0 * Y1 - X1 * Y0
+            size += x0 * x0 + x1 * x1 + y0 * y0 + y1 * y1
+        if not sxx > _MIN_SPREAD * size:
+            return False
+        a, b = sdot / sxx, scross / sxx
+        d0, d1 = xs[i][0] - mx0, xs[i][1] - mx1
+        residual = math.hypot(ys[i][0] - (a * d0 - b * d1 + my0), ys[i][1] - (b * d0 + a * d1 + my1))
+        if not residual < bound:
+            return False
+    return True
+
+
 def consistency_losses(previous: np.ndarray, points: np.ndarray, held: np.ndarray, limit_px: float) -> np.ndarray:
-    """(P,) bool: held points that jumped (see the module docstring); ``previous``/``points`` (P, 2)."""
+    """(P,) bool: held points that jumped (see the module docstring); ``previous``/``points`` (P, 2).
+
+    Most ticks nothing jumps, and :func:`_surely_consistent` says so in a fraction of the exact
+    check's time; otherwise the exact check decides."""
+    if _surely_consistent(previous, points, held, limit_px):
+        return np.zeros(len(points), bool)
+    return _consistency_losses_exact(previous, points, held, limit_px)
+
+
+def _consistency_losses_exact(previous: np.ndarray, points: np.ndarray, held: np.ndarray,
+                              limit_px: float) -> np.ndarray:
+    """:func:`consistency_losses` by :func:`_leave_one_out_residuals`, worst point first."""
     jumped = np.zeros(len(points), bool)
     held = held.copy()
     while np.count_nonzero(held) > MIN_AFFINE_POINTS:

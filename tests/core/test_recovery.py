@@ -183,3 +183,53 @@ def test_the_whole_step_never_commands_nan_or_infinity_with_the_monitor_on(seed,
     for image in images:
         state, step = servo_step(state, image, params)
         assert np.all(np.isfinite(step.command)) and np.all(np.isfinite(step.command_applied))
+
+
+def _moved(seed: int, count: int, jump_px: float, coincide: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """previous, points (a similarity of previous plus sub-pixel noise, one point moved by
+    ``jump_px`` more), held: a random view of the consistency check's inputs."""
+    rng = np.random.default_rng(seed)
+    previous = rng.uniform(20.0, 500.0, (count, 2))
+    if coincide:  # a near-degenerate fit: two points (almost) on top of each other
+        previous[1] = previous[0] + rng.normal(0.0, 1e-6, 2)
+    angle, scale = rng.uniform(-0.05, 0.05), rng.uniform(0.95, 1.05)
+    rotation = scale * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    points = previous @ rotation.T + rng.uniform(-8.0, 8.0, 2) + rng.normal(0.0, 0.2, (count, 2))
+    direction = rng.normal(size=2)
+    points[rng.integers(count)] += jump_px * direction / np.linalg.norm(direction)
+    held = rng.random(count) < 0.85
+    return previous, points, held
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    count=st.integers(3, 8),
+    jump_px=st.sampled_from([0.0, 0.5, 2.0, 2.999999, 3.0, 3.0000001, 4.0, 40.0]),
+    limit_px=st.sampled_from([0.3, 1.0, 3.0, 8.0]),
+    coincide=st.booleans(),
+)
+def test_the_quick_consistency_check_decides_as_the_exact_one(seed, count, jump_px, limit_px, coincide):
+    previous, points, held = _moved(seed, count, jump_px, coincide)
+    with np.errstate(divide="ignore", invalid="ignore"):  # fewer than two others held: no fit
+        residuals = rec._leave_one_out_residuals(previous, points, held)
+    largest = float(np.max(residuals[held & np.isfinite(residuals)], initial=1.0))
+    # the given limit, and limits a hair's breadth either side of the largest exact residual
+    for limit in (limit_px, largest, np.nextafter(largest, 0.0), np.nextafter(largest, np.inf), largest + 1e-7):
+        exact = rec._consistency_losses_exact(previous, points, held, limit)
+        np.testing.assert_array_equal(rec.consistency_losses(previous, points, held, limit), exact)
+        if rec._surely_consistent(previous, points, held, limit):
+            assert not exact.any()
+
+
+def test_the_quick_consistency_check_answers_a_plain_motion_and_leaves_the_rest_to_the_exact_one():
+    previous, points, held = _moved(seed=3, count=4, jump_px=0.0, coincide=False)
+    held[:] = True
+    assert rec._surely_consistent(previous, points, held, 3.0)  # the common tick: no exact check
+    jumped = points.copy()
+    jumped[2] += [5.0, 0.0]
+    assert not rec._surely_consistent(previous, jumped, held, 3.0)
+    assert rec.consistency_losses(previous, jumped, held, 3.0).tolist() == [False, False, True, False]
+    coincident = previous.copy()
+    coincident[1] = coincident[0]
+    assert not rec._surely_consistent(coincident, points, held, 3.0)  # degenerate: exact decides
