@@ -232,9 +232,18 @@ def _stacked_difference(
     a0, b0 = getattr(recorded[0], name), getattr(new[0], name)
     if not (isinstance(a0, np.ndarray) and isinstance(b0, np.ndarray)) or a0.dtype.kind not in "fiub":
         return None
+    rec_values = [getattr(s, name) for s in recorded]
+    cur_values = [getattr(s, name) for s in new]
+    values = rec_values + cur_values
+    if {type(v) for v in values} == {np.ndarray} and {v.shape for v in values} == {a0.shape} \
+            and {v.dtype for v in values} == {a0.dtype}:
+        # the common case, one dtype and shape throughout: every tick's bytes in one string each
+        rec_bytes = b"".join([v.tobytes() for v in rec_values])
+        if rec_bytes == b"".join([v.tobytes() for v in cur_values]):
+            return {"ticks_differing": 0, "first_differing_step": None, "max_abs_difference": 0.0}
     try:
-        rec = np.stack([getattr(s, name) for s in recorded])
-        cur = np.stack([np.asarray(getattr(s, name)) for s in new])
+        rec = np.stack(rec_values)
+        cur = np.stack([np.asarray(v) for v in cur_values])
     except ValueError:  # ragged: shapes vary between ticks
         return None
     if rec.shape != cur.shape:
@@ -254,6 +263,11 @@ def _stacked_difference(
     return {"ticks_differing": int(differs.sum()), "first_differing_step": first, "max_abs_difference": largest}
 
 
+#: plain scalar field types that ``==`` compares exactly (a float NaN never equals itself, as in
+#: _field_equal's ``recorded == new``)
+_SCALARS = frozenset({bool, int, float, str})
+
+
 def step_differences(recorded: Sequence[ServoStep], new: Sequence[ServoStep]) -> dict[str, dict]:
     """Per ServoStep field: ticks where it is not bit-identical, first such tick, largest |Δ|.
 
@@ -267,6 +281,10 @@ def step_differences(recorded: Sequence[ServoStep], new: Sequence[ServoStep]) ->
         if stacked is not None:
             out[name] = stacked
             continue
+        rec_values, new_values = [getattr(s, name) for s in recorded], [getattr(s, name) for s in new]
+        if all(type(a) in _SCALARS and type(a) is type(b) and a == b for a, b in zip(rec_values, new_values)):
+            out[name] = {"ticks_differing": 0, "first_differing_step": None, "max_abs_difference": 0.0}
+            continue  # every tick equal (as _field_equal says of two plain scalars of one type)
         differing, largest, first = 0, 0.0, None
         comparable = True
         for rec, cur in zip(recorded, new):

@@ -87,3 +87,15 @@ def test_a_differing_text_field_is_counted_not_measured(tiny_logs):
     entry = step_differences(recorded, changed)[name]
     assert entry["ticks_differing"] == 1 and entry["first_differing_step"] == 5
     assert entry["max_abs_difference"] == 0.0
+
+
+def test_a_differing_number_field_is_counted_and_measured(tiny_logs):
+    recorded = [t.servo for t in read_ticks(tiny_logs("eq14"))]
+    changed = list(recorded)
+    changed[4] = dataclasses.replace(changed[4], null_share=changed[4].null_share + 0.5)
+    changed[6] = dataclasses.replace(changed[6], points_used=changed[6].points_used - 1)
+    fields = step_differences(recorded, changed)
+    assert fields["null_share"]["ticks_differing"] == 1 and fields["null_share"]["first_differing_step"] == 4
+    assert abs(fields["null_share"]["max_abs_difference"] - 0.5) < 1e-12
+    assert fields["points_used"]["ticks_differing"] == 1 and fields["points_used"]["first_differing_step"] == 6
+    assert step_differences(recorded, list(recorded))["null_share"]["ticks_differing"] == 0
