@@ -159,7 +159,7 @@ def limit_command(u: np.ndarray, rate_limit: float, mode: LimitMode) -> tuple[np
     """Apply the per-tick command limit; returns (u_applied, clipped)."""
     if rate_limit <= 0.0:
         return u.copy(), False
-    peak = float(np.max(np.abs(u))) if u.size else 0.0
+    peak = float(np.abs(u).max()) if u.size else 0.0
     if peak <= rate_limit:
         return u.copy(), False
     if mode == "scale":

@@ -49,8 +49,7 @@ def pinv_truncated(M: np.ndarray, rcond: float, scale: float = 0.0) -> np.ndarra
     if s.size == 0 or s[0] <= _TINY:  # all zero (or subnormal): nothing to invert
         return np.zeros(M.shape[::-1])
     keep = s > rcond * max(s[0], scale)
-    s_inv = np.zeros_like(s)
-    s_inv[keep] = 1.0 / s[keep]
+    s_inv = np.divide(1.0, s, out=np.zeros_like(s), where=keep)  # 1/s where kept, else 0
     return (Vt.T * s_inv) @ U.T
 
 

@@ -133,8 +133,8 @@ def _leave_one_out_residuals(previous: np.ndarray, points: np.ndarray, held: np.
 
 #: [px] a residual this close to ``consistency_px`` is left to the exact check. The two
 #: computations of a residual differ by ~1e-11 px in any view the quick one accepts (it refuses
-#: those whose other points spread over less than 1e-4 of their squared size, where the
-#: uncentred sums of the exact one lose digits): 1e-6 px is five orders of magnitude above that.
+#: those whose other points spread over less than 1e-4 of their squared size, where uncentred
+#: sums, the exact check's and its own, lose digits): 1e-6 px is five orders of magnitude above.
 _GUARD_PX = 1e-6
 #: the quick check's smallest accepted spread of the other points, relative to their squared size
 _MIN_SPREAD = 1e-4
@@ -143,34 +143,41 @@ _MIN_SPREAD = 1e-4
 def _surely_consistent(previous: np.ndarray, points: np.ndarray, held: np.ndarray, limit_px: float) -> bool:
     """True when :func:`consistency_losses` surely finds no jump: every held point lies more
     than ``_GUARD_PX`` within ``limit_px`` of where the similarity fitted to the other held points
-    puts it, the fits computed in Python floats in closed form (centred sums) and each well
-    posed. False leaves the decision to the exact check (a residual near or over the limit, a
-    near-degenerate fit, a NaN). Only the decision leaves the check, so it is the same either way."""
+    puts it, the fits computed in Python floats in closed form (sums over all held points less
+    each one's own) and each well posed. False leaves the decision to the exact check (a
+    residual near or over the limit, a near-degenerate fit, a NaN). Only the decision leaves
+    the check, so it is the same either way."""
     kept = [i for i, h in enumerate(held.tolist()) if h]
     if len(kept) <= MIN_AFFINE_POINTS:
         return True  # the exact check drops nothing either
     xs, ys = previous.tolist(), points.tolist()
+    # sums over every held point; each fit's sums over the others are these less its own point
+    # (the spread guard below keeps the uncentred sums' cancellation far under the guard band)
+    sx0 = sx1 = sy0 = sy1 = sxx_all = sxy_all = scr_all = size_all = 0.0
+    for i in kept:
+        (x0, x1), (y0, y1) = xs[i], ys[i]
+        sx0 += x0
+        sx1 += x1
+        sy0 += y0
+        sy1 += y1
+        sxx_all += x0 * x0 + x1 * x1
+        sxy_all += x0 * y0 + x1 * y1
+        scr_all += x0 * y1 - x1 * y0
+        size_all += x0 * x0 + x1 * x1 + y0 * y0 + y1 * y1
+    n = len(kept) - 1
     bound = limit_px - _GUARD_PX
     for i in kept:
-        others = [j for j in kept if j != i]
-        n = len(others)
-        mx0 = sum(xs[j][0] for j in others) / n
-        mx1 = sum(xs[j][1] for j in others) / n
-        my0 = sum(ys[j][0] for j in others) / n
-        my1 = sum(ys[j][1] for j in others) / n
-        sxx = sdot = scross = size = 0.0
-        for j in others:
-            (x0, x1), (y0, y1) = xs[j], ys[j]
-            X0, X1, Y0, Y1 = x0 - mx0, x1 - mx1, y0 - my0, y1 - my1
-            sxx += X0 * X0 + X1 * X1
-            sdot += X0 * Y0 + X1 * Y1
-            scross += X0 * Y1 - X1 * Y0
-            size += x0 * x0 + x1 * x1 + y0 * y0 + y1 * y1
+        (x0, x1), (y0, y1) = xs[i], ys[i]
+        mx0, mx1, my0, my1 = (sx0 - x0) / n, (sx1 - x1) / n, (sy0 - y0) / n, (sy1 - y1) / n
+        sxx = (sxx_all - (x0 * x0 + x1 * x1)) - n * (mx0 * mx0 + mx1 * mx1)
+        sdot = (sxy_all - (x0 * y0 + x1 * y1)) - n * (mx0 * my0 + mx1 * my1)
+        scross = (scr_all - (x0 * y1 - x1 * y0)) - n * (mx0 * my1 - mx1 * my0)
+        size = size_all - (x0 * x0 + x1 * x1 + y0 * y0 + y1 * y1)
         if not sxx > _MIN_SPREAD * size:
             return False
         a, b = sdot / sxx, scross / sxx
-        d0, d1 = xs[i][0] - mx0, xs[i][1] - mx1
-        residual = math.hypot(ys[i][0] - (a * d0 - b * d1 + my0), ys[i][1] - (b * d0 + a * d1 + my1))
+        d0, d1 = x0 - mx0, x1 - mx1
+        residual = math.hypot(y0 - (a * d0 - b * d1 + my0), y1 - (b * d0 + a * d1 + my1))
         if not residual < bound:
             return False
     return True
