@@ -5,8 +5,10 @@ tracks once; the tracked points, and so x(k), x_a(k) of eqs. (9)-(12) and the es
 skip decision, are the same for every set that shares the tracker and feature parameters.
 What differs per set is Ĵ (eq. (4), fed the same recorded Δx and u) and the command (eq. (5),
 (13) or (14) and the limit). This module does those for all K sets with one numpy call per
-operation: ``np.linalg.svd`` and ``matmul`` on stacks instead of K Python-level calls, and the
-SVD once for a stack of equal matrices (sets that differ only in their gains; ``_svd_stack``).
+operation: ``np.linalg.svd`` and ``matmul`` on stacks instead of K Python-level calls. Sets that
+differ only in their gains share their estimate, so for them the SVD of a stack of equal
+matrices is taken once (``_svd_stack``), and eq. (4) and eq. (14)'s Ĵ_a⁺, N_a and {Ĵ_x N_a}⁺
+once, broadcast (each set's slice the same operations on the same numbers as its own).
 
 Shapes (K sets, n joints, r rows of the Jacobian being estimated: 4 for Ĵ_a, m = 2P for Ĵ_x):
 Ĵ (K, r, n), W (K, r, n, n), ρ (K, r), gains K_a (K, 4, 4), K_x (K, m, m), k_r (K, n),
@@ -46,6 +48,15 @@ def estimator_update_batch(
     (``min_command_norm``) keep Ĵ and W. Returns the new (Ĵ, W); the inputs are not changed.
     """
     u = np.asarray(u, float)
+    count = len(J_hat)
+    if (np.ndim(dx) == 1 and _all_same(J_hat) and _all_same(W) and _all_same(rho)
+            and (active is None or bool(active.all()) or not active.any())):
+        # sets that share their estimator (gain-only sets, see _svd_stack) keep one Ĵ and W,
+        # broadcast: one set's update is each one's, the same operations on the same numbers
+        J_one, W_one = estimator_update_batch(J_hat[:1], W[:1], dx, u, rho[:1], rls,
+                                              None if active is None else active[:1])
+        return (np.broadcast_to(J_one, (count, *J_one.shape[1:])),
+                np.broadcast_to(W_one, (count, *W_one.shape[1:])))
     error = dx - J_hat @ u  # (K, r)
     Wu = W @ u  # (K, r, n)
     denom = rho + Wu @ u  # (K, r)
@@ -127,15 +138,31 @@ def control_eq14_batch(
     gets Ĵ_a's singular values (:func:`pinv_damped_batch`).
     """
     n = J_a.shape[2]
-    J_a_pinv = pinv_damped_batch(J_a, 0.0, rcond, singular_out=singular_out)  # (K, n, 4)
-    N_a = np.eye(n) - J_a_pinv @ J_a  # (K, n, n)
+    count = len(J_a)
+    rcond = np.broadcast_to(np.asarray(rcond, float), (count,))
+    mu = np.broadcast_to(np.asarray(mu, float), (count,))
+    if _all_same(J_a) and _all_same(J_x) and _all_same(rcond) and _all_same(mu):
+        # sets that differ only in their gains (see _svd_stack): Ĵ_a⁺, N_a and {Ĵ_x N_a}⁺ once,
+        # broadcast; each set's slice is the same computation on the same matrices as before
+        J_a, J_x, rcond, mu = J_a[:1], J_x[:1], rcond[:1], mu[:1]
+    shared: list[np.ndarray] = []
+    J_a_pinv = pinv_damped_batch(J_a, 0.0, rcond, singular_out=shared)  # (K or 1, n, 4)
+    if singular_out is not None:
+        singular_out.append(np.broadcast_to(shared[0], (count, *shared[0].shape[1:])))
+    N_a = np.eye(n) - J_a_pinv @ J_a  # (K or 1, n, n)
     u_a = (J_a_pinv @ (K_a @ e_a)[..., None])[..., 0]  # (K, n)
-    M = J_x @ N_a  # (K, m, n)
+    M = J_x @ N_a  # (K or 1, m, n)
     J_x_norm = np.sqrt(np.einsum("kij,kij->k", J_x, J_x))  # Frobenius, as in control_eq14
-    M_inv = pinv_damped_batch(M, mu, rcond, scale=J_x_norm)  # (K, n, m)
+    M_inv = pinv_damped_batch(M, mu, rcond, scale=J_x_norm)  # (K or 1, n, m)
     inner = (K_x @ e_x) - (J_x @ u_a[..., None])[..., 0]  # (K, m)
     u_null = (N_a @ (M_inv @ inner[..., None]))[..., 0]
     return (u_a + u_null, u_null) if terms else u_a + u_null
+
+
+def _all_same(stack: np.ndarray) -> bool:
+    """All K > 1 entries of ``stack`` (K, ...) the same: at once for a broadcast stack (one
+    entry in memory), else compared (==, so a NaN anywhere says no)."""
+    return len(stack) > 1 and (stack.strides[0] == 0 or bool((stack == stack[:1]).all()))
 
 
 def redundancy_term_batch(J: np.ndarray, k_r: np.ndarray, rcond: np.ndarray) -> np.ndarray:
