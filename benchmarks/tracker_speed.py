@@ -13,7 +13,8 @@ the frames a run recorded: every 5th of LOG's first 1500 ticks, each tracked fro
 the run had there (the tracker's own, replayed), µs per ``track`` call as the median of 7
 passes. With ``--against DIR`` (a folder holding another ``avs_cli``, e.g. ``git archive REV
 avs_cli | tar -x -C DIR``, with its compiled ``_sad`` copied in) it alternates fresh
-interpreters of this tree and of DIR's, N rounds (default 3), and prints both and their ratio.
+interpreters of this tree and of DIR's, N rounds (default 3), and prints both and their ratio;
+``--against numpy`` times this tree's compiled search and its numpy search instead.
 """
 
 from __future__ import annotations
@@ -128,9 +129,25 @@ def recorded_us(log: Path) -> float:
     return statistics.median(passes[1:])
 
 
+def recorded_both(log: Path) -> str:
+    """:func:`recorded_us` for the compiled search (where built) and for numpy's."""
+    rows = []
+    if tracker._sad is not None:
+        rows.append(f"compiled {recorded_us(log):.1f} µs")
+    compiled, tracker._sad = tracker._sad, None
+    try:
+        rows.append(f"numpy {recorded_us(log):.1f} µs")
+    finally:
+        tracker._sad = compiled
+    return ", ".join(rows)
+
+
 def recorded_main(log: Path, against: Path | None, repeats: int) -> None:
     if against is None:
         print(f"recorded frames of {log}: {recorded_us(log):.1f} µs per track call")
+        return
+    if against == Path("numpy"):  # this tree's two searches
+        print(f"recorded frames of {log}: {recorded_both(log)} per track call")
         return
     trees = {"this tree": None, str(against): against}
     results: dict[str, list[float]] = {name: [] for name in trees}
