@@ -35,7 +35,10 @@ def condition(M: np.ndarray) -> float:
     """s_max / s_min of a finite M from its singular values alone: what ``np.linalg.cond(M)``
     returns (inf where s_min = 0), without its dispatch."""
     s = np.linalg.svd(M, compute_uv=False)
-    return float(s[0] / s[-1]) if s[-1] > 0.0 else math.inf
+    if not s[-1] > 0.0:
+        return math.inf
+    with np.errstate(over="ignore"):  # as np.linalg.cond: a ratio past the largest float is inf
+        return float(s[0] / s[-1])
 
 
 def pinv_truncated(M: np.ndarray, rcond: float, scale: float = 0.0) -> np.ndarray:

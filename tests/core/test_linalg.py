@@ -2,6 +2,7 @@
 numbers, bit for bit: the servo's logs must not change by a speed-up."""
 
 import math
+import warnings
 
 import numpy as np
 from hypothesis import given, settings
@@ -26,8 +27,17 @@ def test_frobenius_is_numpys_norm_bit_for_bit(M, transposed):
 @given(arrays(float, SHAPES, elements=FINITE))
 def test_condition_is_numpys_cond_bit_for_bit(M):
     expected = np.linalg.cond(M)
-    got = condition(M)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # quietly, as numpy's: the monitor runs every tick
+        got = condition(M)
     assert got == expected or (math.isinf(got) and math.isinf(expected))
+
+
+def test_a_condition_past_the_largest_float_is_infinite_and_quiet():
+    M = np.diag([1e300, 1e-300])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert condition(M) == np.linalg.cond(M) == math.inf
 
 
 def test_condition_of_a_singular_matrix_is_infinite_as_numpys():
