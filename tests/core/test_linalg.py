@@ -34,7 +34,7 @@ def test_condition_is_numpys_cond_bit_for_bit(M):
 
 
 def test_a_condition_past_the_largest_float_is_infinite_and_quiet():
-    M = np.diag([1e300, 1e-300])
+    M = np.diag([1e6, 1e-305])  # s_min subnormal: s_max / s_min past the largest float
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert condition(M) == np.linalg.cond(M) == math.inf
