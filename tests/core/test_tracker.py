@@ -375,14 +375,23 @@ def test_track_is_bit_identical_to_the_brute_force_reference_also_at_borders_and
     shift = np.float32([[1, 0, rng.uniform(-3, 3)], [0, 1, rng.uniform(-3, 3)]])
     image = cv2.warpAffine(base, shift, (size, size), borderMode=cv2.BORDER_REFLECT)
     image = np.clip(image + rng.integers(-30, 31, image.shape), 0, 255).astype(np.uint8)
-    expected_points, expected_scores, expected_lost = reference_track(state, image, config)
+    _, scores, lost = both_searches_match_the_reference(state, image, config)
+    assert lost[-1] and np.isnan(scores[-1])
+
+
+def both_searches_match_the_reference(
+    state: TrackerState, image: np.ndarray, config: TrackerConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Track with each search and assert the points and scores are :func:`reference_track`'s to
+    the last bit, and the lost flags its own; returns the reference (points, scores, lost)."""
+    expected = reference_track(state, image, config)
     for name in SEARCHES:
         with search(name):
             _, points, scores, lost = track(state, image, config)
-        assert points.tobytes() == expected_points.tobytes(), name
-        assert scores.tobytes() == expected_scores.tobytes(), name
-        np.testing.assert_array_equal(lost, expected_lost)
-        assert lost[-1] and np.isnan(scores[-1])
+        assert points.tobytes() == expected[0].tobytes(), name
+        assert scores.tobytes() == expected[1].tobytes(), name
+        np.testing.assert_array_equal(lost, expected[2])
+    return expected
 
 
 @settings(max_examples=60, deadline=None)
@@ -408,13 +417,7 @@ def test_the_search_keeps_the_first_minimum_among_exact_ties(seed, side, reach, 
     image = np.roll(base, (int(rng.integers(-2, 3)), int(rng.integers(-2, 3))), axis=(0, 1))
     if rng.random() < 0.5:  # and with noise: near-ties
         image = np.clip(image.astype(int) + rng.integers(-1, 2, image.shape), 0, 255).astype(np.uint8)
-    expected_points, expected_scores, expected_lost = reference_track(state, image, config)
-    for name in SEARCHES:
-        with search(name):
-            _, points, scores, lost = track(state, image, config)
-        assert points.tobytes() == expected_points.tobytes(), name
-        assert scores.tobytes() == expected_scores.tobytes(), name
-        np.testing.assert_array_equal(lost, expected_lost)
+    both_searches_match_the_reference(state, image, config)
 
 
 def test_a_state_registered_with_a_wider_search_tracks_as_one_registered_with_this_search():
