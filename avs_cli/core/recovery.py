@@ -131,10 +131,11 @@ def _leave_one_out_residuals(previous: np.ndarray, points: np.ndarray, held: np.
     return np.where(held & np.isfinite(residual), residual, np.inf)
 
 
-#: [px] a residual this close to ``consistency_px`` is left to the exact check. The two
-#: computations of a residual differ by ~1e-11 px in any view the quick one accepts (it refuses
-#: those whose other points spread over less than 1e-4 of their squared size, where uncentred
-#: sums, the exact check's and its own, lose digits): 1e-6 px is five orders of magnitude above.
+#: [px] a residual this close to ``consistency_px`` is left to the exact check. Both checks sum
+#: uncentred, so each loses up to ε·size/spread of relative precision in Σ|X|²; the quick one
+#: refuses a fit whose other points spread over less than 1e-4 of their squared size, so there
+#: the two residuals differ by at most ~1e-9 px (~1e-12 px in the paper's views): 1e-6 px is
+#: three orders of magnitude above the worst of it.
 _GUARD_PX = 1e-6
 #: the quick check's smallest accepted spread of the other points, relative to their squared size
 _MIN_SPREAD = 1e-4
