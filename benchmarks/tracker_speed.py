@@ -174,6 +174,12 @@ if __name__ == "__main__":
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     if args.log is not None:
-        recorded_main(args.log, args.against, args.repeats)
+        from avs_cli.errors import AvsError
+
+        try:
+            recorded_main(args.log, args.against, args.repeats)
+        except AvsError as error:  # a missing or unreadable log: one line
+            print(f"tracker_speed: error: {error}", file=sys.stderr)
+            sys.exit(2)
     else:
         main(args.calls)
