@@ -33,6 +33,11 @@ import numpy as np
 from avs_cli.core import tracker as trk
 from avs_cli.core.features import AffineFit, AffineModel, FeatureConfig, fit_affine
 
+try:  # the quick check in C (_consistency.c), built at install where a C compiler is; same decisions
+    from avs_cli.core import _consistency
+except ImportError:  # not built here: the Python function below (the tests run it by setting None)
+    _consistency = None  # type: ignore[assignment]
+
 #: the template is tracked normally
 TRACK_HELD = 0
 #: lost: its best SAD per pixel is above ``lost_score`` (or no search window fits the image)
@@ -147,7 +152,11 @@ def _surely_consistent(previous: np.ndarray, points: np.ndarray, held: np.ndarra
     puts it, the fits computed in Python floats in closed form (sums over all held points less
     each one's own) and each well posed. False leaves the decision to the exact check (a
     residual near or over the limit, a near-degenerate fit, a NaN). Only the decision leaves
-    the check, so it is the same either way."""
+    the check, so it is the same either way. In C where built (``_consistency.c``: the same
+    sums in the same order)."""
+    if _consistency is not None:
+        return _consistency.surely(np.ascontiguousarray(previous, float), np.ascontiguousarray(points, float),
+                                   np.ascontiguousarray(held, bool), limit_px, _GUARD_PX, _MIN_SPREAD)
     kept = [i for i, h in enumerate(held.tolist()) if h]
     if len(kept) <= MIN_AFFINE_POINTS:
         return True  # the exact check drops nothing either
@@ -234,18 +243,22 @@ def track_checked(
     """
     previous = state.positions
     new_state, points, scores, lost = trk.track(state, image, tconfig)
-    status = np.where(lost, TRACK_LOST_SCORE, TRACK_HELD).astype(np.uint8)
+    status = lost.astype(np.uint8)  # TRACK_LOST_SCORE (1) where lost, else TRACK_HELD (0)
     if not config.tracks:
         return new_state, points, scores, lost, status
-    # track's arrays are its own (the new state holds a copy of the points): changed in place
-    if config.consistency_px > 0.0:
-        jumped = consistency_losses(previous, points, ~lost, config.consistency_px)
+    # track's arrays are its own (the new state holds a copy of the points): changed in place;
+    # most ticks nothing jumps and nothing is lost, and the state track made stays as it is
+    changed = False
+    if config.consistency_px > 0.0 and not _surely_consistent(previous, points, ~lost, config.consistency_px):
+        jumped = _consistency_losses_exact(previous, points, ~lost, config.consistency_px)
         points[jumped] = previous[jumped]  # a lost template keeps its last position
         lost |= jumped
         status[jumped] = TRACK_LOST_JUMP
-    if config.reacquire_search_px > 0 and lost.any() and state.wide_tiles is not None:
+        changed = True
+    if config.reacquire_search_px > 0 and state.wide_tiles is not None and lost.any():
         _reacquire(state, image, tconfig, config, points, scores, lost, status)
-    return replace(new_state, positions=points.copy()), points, scores, lost, status
+        changed = True
+    return (replace(new_state, positions=points.copy()) if changed else new_state), points, scores, lost, status
 
 
 def _reacquire(state, image, tconfig, config, points, scores, lost, status) -> None:

@@ -72,6 +72,9 @@ try:  # the compiled search (_sad.c), built at install where a C compiler is; sa
 except ImportError:  # not built here: the numpy search (the tests run it by setting _sad to None)
     _sad = None  # type: ignore[assignment]
 
+#: [px] a search centre at least this far from the origin (or not finite) gets no window: no
+#: window of any image could reach it (the compiled search uses the same bound)
+_FAR_PX = 1e15
 #: 8-connectivity for the marker blobs: anti-aliased discs touch diagonally at their rims.
 _CONNECTIVITY = 8
 
@@ -344,24 +347,35 @@ def track(
             "tracker.search_px: register with the same config"
         )
     half, reach = side // 2, config.search_px
-    span = 2 * reach + side  # side of the region of an unclipped window
     count = state.templates.shape[0]
+    if _sad is not None:  # the whole loop below in C, the same operations (``_sad.c``)
+        points = np.empty((count, 2))
+        scores = np.empty(count)
+        lost = np.empty(count, bool)
+        _sad.track(np.ascontiguousarray(image), image.shape[1], np.ascontiguousarray(state.templates), side,
+                   np.ascontiguousarray(state.positions, float), np.ascontiguousarray(state.offsets, float),
+                   reach, config.subpixel, config.lost_score, points, scores, lost)
+        return replace(state, positions=points.copy()), points, scores, lost
+    span = 2 * reach + side  # side of the region of an unclipped window
     # Python floats from here on: the same IEEE double operations as numpy's, in the same
     # order (so the same bits), without a numpy call per template
     positions = state.positions.tolist()
     offsets = state.offsets.tolist()
     col_max, row_max = image.shape[1] - 1 - half, image.shape[0] - 1 - half
     # inclusive search windows (column, row) of template centres, clipped to the image;
-    # round() rounds half to even, as np.rint
+    # round() rounds half to even, as np.rint; a centre that is not finite, or so far off that
+    # no window could meet the image, gets none
     windows: list[tuple[int, int, int, int] | None] = []
     for (x, y), (ox, oy) in zip(positions, offsets):
-        col, row = round(x - ox), round(y - oy)
+        cx, cy = x - ox, y - oy
+        if not (abs(cx) < _FAR_PX and abs(cy) < _FAR_PX):
+            windows.append(None)
+            continue
+        col, row = round(cx), round(cy)
         col_lo, row_lo = max(col - reach, half), max(row - reach, half)
         col_hi, row_hi = min(col + reach, col_max), min(row + reach, row_max)
         windows.append((col_lo, row_lo, col_hi, row_hi) if col_lo <= col_hi and row_lo <= row_hi else None)
-    minima = _minima(image, state, windows, span) if _sad is None else _sad.best(
-        np.ascontiguousarray(image), image.shape[1], np.ascontiguousarray(state.templates), side, windows
-    )
+    minima = _minima(image, state, windows, span)
     scores = [math.nan] * count
     lost = [True] * count
     area = side * side

@@ -214,12 +214,20 @@ def test_the_quick_consistency_check_decides_as_the_exact_one(seed, count, jump_
     with np.errstate(divide="ignore", invalid="ignore"):  # fewer than two others held: no fit
         residuals = rec._leave_one_out_residuals(previous, points, held)
     largest = float(np.max(residuals[held & np.isfinite(residuals)], initial=1.0))
+    compiled = rec._consistency
     # the given limit, and limits a hair's breadth either side of the largest exact residual
     for limit in (limit_px, largest, np.nextafter(largest, 0.0), np.nextafter(largest, np.inf), largest + 1e-7):
         exact = rec._consistency_losses_exact(previous, points, held, limit)
         np.testing.assert_array_equal(rec.consistency_losses(previous, points, held, limit), exact)
-        if rec._surely_consistent(previous, points, held, limit):
+        sure = rec._surely_consistent(previous, points, held, limit)
+        if sure:
             assert not exact.any()
+        if compiled is not None:  # the Python check, where the C one answered above
+            rec._consistency = None
+            try:
+                assert rec._surely_consistent(previous, points, held, limit) == sure
+            finally:
+                rec._consistency = compiled
 
 
 def test_the_quick_consistency_check_answers_a_plain_motion_and_leaves_the_rest_to_the_exact_one():

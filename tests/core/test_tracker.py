@@ -438,6 +438,50 @@ def test_the_compiled_search_is_built_where_a_c_compiler_is():
     if shutil.which(compiler) is None:
         pytest.skip(f"no C compiler ({compiler}) here: the tracker uses its numpy search")
     assert tracker_module._sad is not None, "avs_cli.core._sad was not built: reinstall (pip install -e .)"
+    from avs_cli.core import recovery
+
+    assert recovery._consistency is not None, "avs_cli.core._consistency was not built: reinstall (pip install -e .)"
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    side=st.sampled_from([1, 3, 7, 11, 17, 21, 31, 33]),
+    reach=st.integers(0, 9),
+    subpixel=st.booleans(),
+    score_quantile=st.sampled_from([0.0, 0.25, 0.5, 1.0]),
+    shift=st.floats(-80.0, 80.0),
+)
+def test_both_paths_give_the_same_bits_for_any_config_and_position(seed, side, reach, subpixel, score_quantile, shift):
+    # the compiled track (windows, search, refinement in C) against the numpy search with the
+    # Python loop: templates near and past the image's edges, half-pixel centres (rounding ties),
+    # a score limit at a template's own score, centres that are not finite or far away
+    rng = np.random.default_rng(seed)
+    rows, cols = int(rng.integers(side + 2, 90)), int(rng.integers(side + 2, 90))
+    image = rng.integers(0, 256, (rows, cols)).astype(np.uint8)
+    count = 6
+    points = np.column_stack([rng.uniform(side // 2, cols - 1 - side // 2, count),
+                              rng.uniform(side // 2, rows - 1 - side // 2, count)]).round(1)
+    state = register(image, points, TrackerConfig(template_px=side, search_px=reach))
+    moved = state.positions + shift * rng.normal(size=(count, 2)) / 20.0
+    moved[0] = np.round(moved[0]) + 0.5  # exactly half a pixel: round half to even
+    moved[1, 0] = [np.nan, np.inf, -np.inf, 1e300][seed % 4]
+    state = type(state)(**{**state.__dict__, "positions": moved})
+    frame = np.clip(image.astype(int) + rng.integers(-20, 21, image.shape), 0, 255).astype(np.uint8)
+    probe = track(state, frame, TrackerConfig(template_px=side, search_px=reach, lost_score=255.0))[2]
+    finite = probe[np.isfinite(probe)]
+    lost_score = float(np.quantile(finite, score_quantile)) if finite.size else 10.0
+    config = TrackerConfig(template_px=side, search_px=reach, subpixel=subpixel, lost_score=lost_score)
+    results = {}
+    for name in SEARCHES:
+        with search(name):
+            results[name] = track(state, frame, config)
+    for name, got in results.items():
+        for array, expected in zip(got[1:], results["numpy"][1:]):
+            assert array.tobytes() == expected.tobytes(), name
+        assert got[0].positions.tobytes() == got[1].tobytes()
+    assert results["numpy"][3][1]  # the centre that is not finite or far away: lost, score NaN
+    assert np.isnan(results["numpy"][2][1])
 
 
 @settings(max_examples=25, deadline=None)

@@ -6,7 +6,7 @@ point by one bit (a reordered sum, numpy arithmetic swapped for Python's or C's)
 where the closed-loop tests, comparing a run with itself, cannot see it. 40 synthetic frames
 (96 x 128, four drifting discs with grey-level noise, one disc jumping away for seven frames)
 through :func:`~avs_cli.core.recovery.track_checked` with the consistency check and the
-re-acquisition on. An intended change regenerates the record::
+re-acquisition on, by the compiled paths and by the numpy and Python ones. An intended change regenerates the record::
 
     python tests/core/test_tracker_golden.py
 """
@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from avs_cli.core import recovery as rec
 from avs_cli.core import tracker as trk
@@ -55,7 +56,16 @@ def record() -> list[dict]:
     return rows
 
 
-def test_the_tracker_gives_the_recorded_points_bit_for_bit():
+#: the compiled paths (the search, its refinement and the quick loss check in C) where built, and
+#: the numpy search with the Python check, which must give the same bits
+PATHS = ("compiled", "python") if trk._sad is not None and rec._consistency is not None else ("python",)
+
+
+@pytest.mark.parametrize("path", PATHS)
+def test_the_tracker_gives_the_recorded_points_bit_for_bit(path, monkeypatch):
+    if path == "python":
+        monkeypatch.setattr(trk, "_sad", None)
+        monkeypatch.setattr(rec, "_consistency", None)
     expected = json.loads(GOLDEN.read_text())
     got = record()
     assert len(got) == len(expected)
