@@ -15,6 +15,43 @@ import numpy as np
 
 _TINY = np.finfo(float).tiny
 
+try:  # numpy's own LAPACK gufuncs, the ones np.linalg.svd calls for a real 2-D matrix (numpy 2)
+    from numpy.linalg import _umath_linalg
+
+    _SVD_THIN, _SVD_VALUES = _umath_linalg.svd_s, _umath_linalg.svd
+except (ImportError, AttributeError):  # another layout: np.linalg.svd itself
+    _SVD_THIN = _SVD_VALUES = None
+
+
+def _direct(M: np.ndarray) -> bool:
+    """Whether M may take numpy's gufunc directly: finite (NaN or ±inf sum to a non-finite
+    value; so does a sum past the largest float, which then takes the long way), float64,
+    2-D, not empty."""
+    return _SVD_THIN is not None and M.dtype == np.float64 and M.ndim == 2 and M.size > 0 and math.isfinite(M.sum())
+
+
+def svd_thin(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(U, s, Vᵀ) = ``np.linalg.svd(M, full_matrices=False)``, the same bits: numpy's LAPACK
+    gufunc called as np.linalg.svd calls it, without its dispatch (~5 of its ~11 µs on the
+    4x6 Ĵ_a of eq. (14)). A matrix that is not finite float64 2-D goes through np.linalg.svd,
+    so its errors (LinAlgError: SVD did not converge) are the same too."""
+    if not _direct(M):
+        return tuple(np.linalg.svd(M, full_matrices=False))  # type: ignore[return-value]
+    U, s, Vt = _SVD_THIN(M, signature="d->ddd")  # type: ignore[misc]
+    if not s[0] == s[0]:  # LAPACK did not converge (NaN): numpy raises
+        return tuple(np.linalg.svd(M, full_matrices=False))  # type: ignore[return-value]
+    return U, s, Vt
+
+
+def singular_values(M: np.ndarray) -> np.ndarray:
+    """``np.linalg.svd(M, compute_uv=False)``, the same bits, as :func:`svd_thin`."""
+    if not _direct(M):
+        return np.linalg.svd(M, compute_uv=False)
+    s = _SVD_VALUES(M, signature="d->d")  # type: ignore[misc]
+    if not s[0] == s[0]:
+        return np.linalg.svd(M, compute_uv=False)
+    return s
+
 
 @lru_cache(maxsize=16)
 def identity(n: int) -> np.ndarray:
@@ -34,7 +71,7 @@ def frobenius(M: np.ndarray) -> float:
 def condition(M: np.ndarray) -> float:
     """s_max / s_min of a finite M from its singular values alone: what ``np.linalg.cond(M)``
     returns (inf where s_min = 0), without its dispatch."""
-    s = np.linalg.svd(M, compute_uv=False)
+    s = singular_values(M)
     if not s[-1] > 0.0:
         return math.inf
     with np.errstate(over="ignore"):  # as np.linalg.cond: a ratio past the largest float is inf
@@ -48,7 +85,7 @@ def pinv_truncated(M: np.ndarray, rcond: float, scale: float = 0.0) -> np.ndarra
     ``scale`` is the size of the problem M came from: M = Ĵ_x N_a is all round-off when the
     affine task leaves the points nothing to do, and its own s_max is then round-off too, so
     the cut-off is taken relative to ‖Ĵ_x‖ instead."""
-    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    U, s, Vt = svd_thin(M)
     if s.size == 0 or s[0] <= _TINY:  # all zero (or subnormal): nothing to invert
         return np.zeros(M.shape[::-1])
     keep = s > rcond * max(s[0], scale)
@@ -64,7 +101,7 @@ def pinv_damped(M: np.ndarray, mu: float, rcond: float, scale: float = 0.0) -> n
     """
     if mu == 0.0:
         return pinv_truncated(M, rcond, scale)
-    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    U, s, Vt = svd_thin(M)
     if s.size == 0 or s[0] <= _TINY:  # all zero (or subnormal): nothing to invert
         return np.zeros(M.shape[::-1])
     keep = s > rcond * max(s[0], scale)

@@ -26,6 +26,8 @@ The reason is a fixed word (``STOP_REASONS``) that the log and summary.json carr
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -107,11 +109,12 @@ def after_control(state: MonitorState, config: MonitorConfig, step: int, u: np.n
         return Verdict(state, True, state.stop_reason)
     clipped_ticks = state.clipped_ticks + 1 if clipped else 0
     reason = ""
-    if not (np.isfinite(u).all() and all(np.isfinite(J).all() for J in J_hats)):
+    peak = float(abs(u).max()) if u.size else 0.0  # NaN where any is NaN, inf where any is inf
+    if not (math.isfinite(peak) and all([bool(np.isfinite(J).all()) for J in J_hats])):
         reason = "non_finite"
     elif config.clipped_streak_ticks > 0 and clipped_ticks >= config.clipped_streak_ticks:
         reason = "clipped_streak"
-    elif config.max_command > 0.0 and u.size and float(np.max(np.abs(u))) > config.max_command:
+    elif config.max_command > 0.0 and peak > config.max_command:
         reason = "command_limit"
     elif config.max_condition > 0.0 and condition(J_hats[0]) > config.max_condition:
         reason = "ill_conditioned"

@@ -260,17 +260,18 @@ def servo_update(
     x_d = state.points_desired.reshape(-1)
     held = ~np.asarray(lost, bool)
     recovering = params.recovery.tracks or params.recovery.masked_features
-    if recovering and state.lost_prev is not None:
+    if recovering and state.lost_prev is not None and state.lost_prev.any():
         # lost at k-1, held at k: found again (by the normal search when it lies within reach)
         status = np.where(state.lost_prev & held & (status == rec.TRACK_HELD), rec.TRACK_REACQUIRED, status)
         status = status.astype(np.uint8)
+    any_lost = bool(lost.any())
     if params.recovery.masked_features:
         fit, points_ctrl, points_used = rec.fit_held(points, held, state.affine, params.features)
     else:
         fit, points_ctrl, points_used = fit_affine(points, state.affine, params.features), points, len(points)
     x_a = fit.x_a if (fit.valid or state.x_a_prev is None) else state.x_a_prev
     trusted = fit.valid and points_used >= rec.MIN_AFFINE_POINTS
-    residual = (state.points_desired - points_ctrl)[held]
+    residual = (state.points_desired - points_ctrl)[held] if any_lost else state.points_desired - points_ctrl
     error_rms = math.sqrt(np.add.reduce(residual**2, axis=None) / residual.size * 2.0) if residual.size else 0.0
     verdict = mon.before_control(state.monitor, params.monitor, state.step, trusted, error_rms)
 
@@ -283,9 +284,9 @@ def servo_update(
             skip_reason = "stopped"
         elif not fit.valid:
             skip_reason = "degenerate"
-        elif bool(lost.any()):
+        elif any_lost:
             skip_reason = "lost"
-        elif bool((status == rec.TRACK_REACQUIRED).any()):
+        elif recovering and bool((status == rec.TRACK_REACQUIRED).any()):  # only the recovery re-acquires
             skip_reason = "reacquired"
         skipped = skip_reason != ""
         if not skipped:

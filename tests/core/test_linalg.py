@@ -9,7 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from avs_cli.core.linalg import condition, frobenius, identity
+import pytest
+
+from avs_cli.core import linalg
+from avs_cli.core.linalg import condition, frobenius, identity, singular_values, svd_thin
 
 FINITE = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
 SHAPES = st.tuples(st.integers(1, 8), st.integers(1, 8))
@@ -50,3 +53,33 @@ def test_identity_is_a_shared_read_only_eye():
     eye = identity(7)
     assert eye is identity(7)
     assert np.array_equal(eye, np.eye(7)) and not eye.flags.writeable
+
+
+@settings(max_examples=300, deadline=None)
+@given(arrays(float, SHAPES, elements=FINITE | st.sampled_from([0.0, -0.0, 1e-300, 1e300])), st.booleans())
+def test_the_svd_helpers_are_numpys_svd_bit_for_bit(M, transposed):
+    M = M.T if transposed else M  # a non-contiguous view too
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    got = svd_thin(M)
+    for array, expected in zip(got, (U, s, Vt)):
+        assert array.tobytes() == expected.tobytes() and array.shape == expected.shape
+    assert singular_values(M).tobytes() == np.linalg.svd(M, compute_uv=False).tobytes()
+
+
+def test_the_svd_helpers_take_the_direct_path_here_and_answer_non_finite_input_as_numpy_does():
+    assert linalg._SVD_THIN is not None, "numpy's svd gufuncs moved: the helpers take np.linalg.svd's long way"
+    assert linalg._direct(np.ones((4, 6))) and not linalg._direct(np.ones((4, 6), np.float32))
+    for bad in (np.nan, np.inf):
+        M = np.ones((4, 6))
+        M[1, 2] = bad
+        assert not linalg._direct(M)
+        for helper, numpys in ((svd_thin, lambda M: np.linalg.svd(M, full_matrices=False)),
+                               (singular_values, lambda M: np.linalg.svd(M, compute_uv=False))):
+            try:
+                expected = numpys(M)
+            except np.linalg.LinAlgError:  # NaN: numpy raises, and so must the helper
+                with pytest.raises(np.linalg.LinAlgError):
+                    helper(M)
+            else:  # inf: numpy answers NaNs
+                assert np.asarray(helper(M)[1] if helper is svd_thin else helper(M)).tobytes() == \
+                    np.asarray(expected[1] if helper is svd_thin else expected).tobytes()
