@@ -27,7 +27,6 @@ The reason is a fixed word (``STOP_REASONS``) that the log and summary.json carr
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -110,7 +109,8 @@ def after_control(state: MonitorState, config: MonitorConfig, step: int, u: np.n
     clipped_ticks = state.clipped_ticks + 1 if clipped else 0
     reason = ""
     peak = float(abs(u).max()) if u.size else 0.0  # NaN where any is NaN, inf where any is inf
-    if not (math.isfinite(peak) and all([bool(np.isfinite(J).all()) for J in J_hats])):
+    # a finite sum: every entry finite (NaN and ±inf make it NaN or ±inf); else look entry by entry
+    if not (math.isfinite(peak) and all([math.isfinite(J.sum()) or bool(np.isfinite(J).all()) for J in J_hats])):
         reason = "non_finite"
     elif config.clipped_streak_ticks > 0 and clipped_ticks >= config.clipped_streak_ticks:
         reason = "clipped_streak"

@@ -32,6 +32,7 @@ import numpy as np
 
 from avs_cli.core import tracker as trk
 from avs_cli.core.features import AffineFit, AffineModel, FeatureConfig, fit_affine
+from avs_cli.core.frozen import evolve
 
 try:  # the quick check in C (_consistency.c), built at install where a C compiler is; same decisions
     from avs_cli.core import _consistency
@@ -258,7 +259,7 @@ def track_checked(
     if config.reacquire_search_px > 0 and state.wide_tiles is not None and lost.any():
         _reacquire(state, image, tconfig, config, points, scores, lost, status)
         changed = True
-    return (replace(new_state, positions=points.copy()) if changed else new_state), points, scores, lost, status
+    return (evolve(new_state, positions=points.copy()) if changed else new_state), points, scores, lost, status
 
 
 def _reacquire(state, image, tconfig, config, points, scores, lost, status) -> None:

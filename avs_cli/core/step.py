@@ -54,6 +54,7 @@ from avs_cli.core.features import (
     feature_origin,
     fit_affine,
 )
+from avs_cli.core.frozen import evolve
 from avs_cli.core.linalg import frobenius, identity, pinv_damped, pinv_truncated
 from avs_cli.core.records import ServoStep
 from avs_cli.errors import ServoError
@@ -336,7 +337,7 @@ def servo_update(
         aspect=aspect,
         null_share=null_share(u, u_null),
     )
-    new_state = replace(
+    new_state = evolve(
         state,
         step=state.step + 1,
         tracker=tracker_state,

@@ -60,11 +60,12 @@ first image returns the registered points exactly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
+from avs_cli.core.frozen import evolve
 from avs_cli.errors import ServoError
 
 try:  # the compiled search (_sad.c), built at install where a C compiler is; same numbers
@@ -355,7 +356,7 @@ def track(
         _sad.track(np.ascontiguousarray(image), image.shape[1], np.ascontiguousarray(state.templates), side,
                    np.ascontiguousarray(state.positions, float), np.ascontiguousarray(state.offsets, float),
                    reach, config.subpixel, config.lost_score, points, scores, lost)
-        return replace(state, positions=points.copy()), points, scores, lost
+        return evolve(state, positions=points.copy()), points, scores, lost
     span = 2 * reach + side  # side of the region of an unclipped window
     # Python floats from here on: the same IEEE double operations as numpy's, in the same
     # order (so the same bits), without a numpy call per template
@@ -390,5 +391,5 @@ def track(
             # bit-identical to those of earlier runs (floats are not associative)
             positions[i] = [(window[0] + col + sub_col) + offsets[i][0], (window[1] + row + sub_row) + offsets[i][1]]
     points = np.array(positions, dtype=float).reshape(count, 2)
-    new_state = replace(state, positions=points.copy())
+    new_state = evolve(state, positions=points.copy())
     return new_state, points, np.array(scores, dtype=float), np.array(lost, dtype=bool)

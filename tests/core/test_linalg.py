@@ -5,11 +5,10 @@ import math
 import warnings
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
-import pytest
 
 from avs_cli.core import linalg
 from avs_cli.core.linalg import condition, frobenius, identity, singular_values, svd_thin
