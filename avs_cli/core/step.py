@@ -266,7 +266,7 @@ def servo_update(
         status = np.where(state.lost_prev & held & (status == rec.TRACK_HELD), rec.TRACK_REACQUIRED, status)
         status = status.astype(np.uint8)
     any_lost = bool(lost.any())
-    if params.recovery.masked_features:
+    if params.recovery.masked_features and any_lost:  # with every point held it is fit_affine
         fit, points_ctrl, points_used = rec.fit_held(points, held, state.affine, params.features)
     else:
         fit, points_ctrl, points_used = fit_affine(points, state.affine, params.features), points, len(points)
