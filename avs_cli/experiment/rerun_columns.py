@@ -2,10 +2,10 @@
 
 ``avs replay --rrd/--spawn/--serve`` used to call ``rr.log`` some 40 times per tick; here the
 ticks are gathered in blocks of :data:`BLOCK_TICKS` and each entity's block goes out as one
-``send_columns`` call on the ``sim_time`` and ``tick`` timelines (images included: one blob
-column per block, the image format logged once). What does not change over a run is logged
-once, as static: the resolved scenario (``scenario``), the desired points, the camera's
-``Pinhole`` (from the scenario's true camera model: it only places the image in the 3-D
+``send_columns`` call on the ``sim_time`` and ``tick`` timelines (the images in blocks of
+:data:`IMAGE_BLOCK_TICKS`, one blob column each, the image format logged once). What does
+not change over a run is logged once, as static: the resolved scenario (``scenario``), the
+desired points, the camera's ``Pinhole`` (from the scenario's true camera model: it only places the image in the 3-D
 view, the servo never sees it), the target's plate and markers, the marker and box sizes.
 
 Entities (``world/camera`` is the camera pose in the world, OpenCV frame, so its child
@@ -34,6 +34,7 @@ commands and the 3-D view side by side.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, Final
 
@@ -49,12 +50,19 @@ from avs_cli.logio.convert import (
 )
 from avs_cli.logio.records import Tick
 
-#: Ticks per send_columns call (a 512x512 block of 256 images: 64 MiB).
+#: Ticks per send_columns call of every entity but the image.
 BLOCK_TICKS: Final = 256
+#: Ticks per send_columns call of the image (a 512x512 block of 32: 8 MiB). Sent as soon as
+#: they are gathered, so that their memory (and the chunks they are views on) is used again
+#: instead of mapped afresh: with blocks of 256 images (64 MiB) the paper log's replay took
+#: ~830,000 page faults, 2 s of system time and 0.9 GB of memory (16 Dec: 3.1 against 2.0 s).
+IMAGE_BLOCK_TICKS: Final = 32
 SIM_TIMELINE: Final = "sim_time"
 TICK_TIMELINE: Final = "tick"
 FEATURE_NAMES: Final = ("d_x", "d_y", "lambda", "phi")
 IMAGE: Final = "world/camera/image"
+#: What a gathered tick holds in place of an image already sent.
+_SENT: Final = np.zeros((0, 0), np.uint8)
 #: Colours [RGB] of the drawn points.
 TRACKED_RGB: Final = (40, 200, 40)
 LOST_RGB: Final = (230, 30, 30)
@@ -136,12 +144,36 @@ class ColumnWriter:
         self.rr, self.recording, self.topics = rr, recording, topics
         self.ticks: list[Tick] = []
         self.t_s: list[float] = []
+        #: the images not sent yet, with their ticks' times and steps
+        self.images: list[np.ndarray] = []
+        self.image_t_s: list[float] = []
+        self.image_steps: list[int] = []
 
     def add(self, tick: Tick, t_s: float) -> None:
+        if TOPIC_IMAGE in self.topics:
+            self.images.append(np.asarray(tick.image))
+            self.image_t_s.append(t_s)
+            self.image_steps.append(int(tick.servo.step))
+            tick = dataclasses.replace(tick, image=_SENT)  # its pixels go with the image block
+            if len(self.images) >= IMAGE_BLOCK_TICKS:
+                self._flush_images()
         self.ticks.append(tick)
         self.t_s.append(t_s)
         if len(self.ticks) >= BLOCK_TICKS:
             self.flush()
+
+    def _timelines(self, t_s: list[float], steps: list[int]) -> list[Any]:
+        return [self.rr.TimeColumn(SIM_TIMELINE, duration=np.asarray(t_s, float)),
+                self.rr.TimeColumn(TICK_TIMELINE, sequence=np.asarray(steps, np.int64))]
+
+    def _flush_images(self) -> None:
+        if not self.images:
+            return
+        images = np.stack(self.images)
+        buffers = image_buffers(self.rr, images.reshape(len(images), -1))
+        self.rr.send_columns(IMAGE, indexes=self._timelines(self.image_t_s, self.image_steps),
+                             columns=self.rr.Image.columns(buffer=buffers), recording=self.recording)
+        self.images, self.image_t_s, self.image_steps = [], [], []
 
     def _send(self, entity: str, columns: Any) -> None:
         self.rr.send_columns(entity, indexes=self._indexes, columns=columns, recording=self.recording)
@@ -159,15 +191,10 @@ class ColumnWriter:
     def flush(self) -> None:
         if not self.ticks:
             return
+        self._flush_images()
         rr, ticks, topics = self.rr, self.ticks, self.topics
         T = len(ticks)
-        self._indexes = [
-            rr.TimeColumn(SIM_TIMELINE, duration=np.asarray(self.t_s, float)),
-            rr.TimeColumn(TICK_TIMELINE, sequence=np.asarray([int(t.servo.step) for t in ticks], np.int64)),
-        ]
-        if TOPIC_IMAGE in topics:
-            images = np.stack([np.asarray(t.image) for t in ticks])
-            self._send(IMAGE, rr.Image.columns(buffer=image_buffers(rr, images.reshape(T, -1))))
+        self._indexes = self._timelines(self.t_s, [int(t.servo.step) for t in ticks])
         if TOPIC_SERVO_STEP in topics:
             steps = [t.servo for t in ticks]
             points = np.stack([np.asarray(s.points, float) for s in steps])  # (T, P, 2)

@@ -79,3 +79,22 @@ def test_the_image_column_is_the_array_reruns_own_conversion_makes():
         ours = image_buffers(rr, images)
         theirs = rr.components.ImageBufferBatch(images).as_arrow_array()
         assert ours.type == theirs.type and ours.equals(theirs)
+
+
+def test_the_images_go_in_small_blocks_each_at_its_own_tick(tiny_logs, tmp_path):
+    # sent as they are gathered (IMAGE_BLOCK_TICKS at a time, their memory used again), at the
+    # ticks of the other entities, and the pixels are the log's
+    from avs_cli.experiment.replay import replay_rerun
+    from avs_cli.experiment.rerun_columns import IMAGE_BLOCK_TICKS
+    from avs_cli.logio.reader import read_ticks
+
+    log = tiny_logs("eq14")
+    replay_rerun(log, tmp_path / "a.rrd")
+    images = [(rb.column("tick").to_pylist(), rb.column("Image:buffer").to_pylist())
+              for e, tl, rb in chunks(tmp_path / "a.rrd") if e == "/world/camera/image" and "tick" in tl]
+    assert len(images) >= 2 and all(len(ticks) <= IMAGE_BLOCK_TICKS for ticks, _ in images)
+    got = {tick: np.asarray(pixels[0], np.uint8) for ticks, blobs in images for tick, pixels in zip(ticks, blobs)}
+    expected = {t.servo.step: np.asarray(t.image).reshape(-1) for t in read_ticks(log)}
+    assert sorted(got) == sorted(expected) and all(np.array_equal(got[k], expected[k]) for k in expected)
+    features = [rb.column("tick").to_pylist() for e, tl, rb in chunks(tmp_path / "a.rrd") if e == "/features/d_x"]
+    assert sorted(sum(features, [])) == sorted(expected)
