@@ -33,9 +33,12 @@ brute-force SAD and against each other over recorded runs):
   starting from the SAD at the window's middle: exact, since the bound is always some
   candidate's SAD, so every candidate at the minimum is summed in full and the first in
   row-major order kept), and the minimum's four neighbours computed again in full (the surface
-  is not kept). One :func:`track` of four 21 px templates at ±12 px (625 candidates each) on the
-  paper run's recorded frames takes 43 µs, 99 µs with the full sum of every candidate
-  (``benchmarks/tracker_speed.py --log``, alternated, 15 Dec 2026).
+  is not kept). Where it is built, the whole of :func:`track` runs in C (``_sad.track``: the
+  windows, the search, the parabola refinement and the points, the same double operations in
+  the same order as the Python loop below, no fused multiply-add), so the two paths give the
+  same bits. One :func:`track` of four 21 px templates at ±12 px (625 candidates each) on the
+  paper run's recorded frames takes 22 µs (52 µs with the search alone in C and the rest in
+  Python, the code before; ``benchmarks/tracker_speed.py --log``, alternated, 15 Dec 2026 20:51).
 - numpy, where the extension is not built: the P search regions are stacked into one (P, 2s+T,
   2s+T) array (s = ``search_px``; a window clipped at the image border fills the top-left
   corner of its slot, and the placements that would see the unused bytes are cut off its SAD

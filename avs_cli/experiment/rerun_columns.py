@@ -55,7 +55,7 @@ BLOCK_TICKS: Final = 256
 #: Ticks per send_columns call of the image (a 512x512 block of 32: 8 MiB). Sent as soon as
 #: they are gathered, so that their memory (and the chunks they are views on) is used again
 #: instead of mapped afresh: with blocks of 256 images (64 MiB) the paper log's replay took
-#: ~830,000 page faults, 2 s of system time and 0.9 GB of memory (16 Dec: 3.1 against 2.0 s).
+#: ~830,000 page faults, 2 s of system time and 0.9 GB of memory (15 Dec 2026, 20:47: 3.6 against 1.8 s).
 IMAGE_BLOCK_TICKS: Final = 32
 SIM_TIMELINE: Final = "sim_time"
 TICK_TIMELINE: Final = "tick"
