@@ -152,12 +152,14 @@ static Minimum search_window(const Search *s, Py_ssize_t col_lo, Py_ssize_t row_
     return m;
 }
 
-/* The Search of an image and templates of side ``side``, or -1 with a ValueError set. */
+/* The Search of an image and templates of side ``side``, or -1 with a ValueError set. The image
+ * may be narrower or lower than a template (then no window fits it: track() reports every
+ * template lost, as the Python loop does). */
 static int init_search(Search *s, const Py_buffer *image, Py_ssize_t cols, const Py_buffer *templates, int side,
                        const char *name, Py_ssize_t *rows, Py_ssize_t *count)
 {
     const Py_ssize_t area = (Py_ssize_t)side * side;
-    if (side < 1 || side > 32767 || cols < side || image->len % cols != 0 || templates->len % area != 0) {
+    if (side < 1 || side > 32767 || cols < 1 || image->len % cols != 0 || templates->len % area != 0) {
         PyErr_Format(PyExc_ValueError, "_sad.%s: image or templates do not match cols/side", name);
         return -1;
     }

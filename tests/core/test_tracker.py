@@ -534,3 +534,17 @@ def test_templates_in_any_memory_layout_track_as_contiguous_ones():
         with search(name):
             for got, expected in zip(track(strided, image, config)[1:], track(state, image, config)[1:]):
                 assert got.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("shape", [(5, 40), (40, 5), (3, 3)])
+def test_an_image_smaller_than_a_template_loses_every_template_in_both_paths(shape):
+    # no window fits: every template lost, its last position kept, score NaN (not an error)
+    image = np.full((40, 40), 128, np.uint8)
+    image[10:20, 10:20] = 20
+    config = TrackerConfig(template_px=7, search_px=2)
+    state = register(image, np.array([[15.0, 15.0], [30.0, 12.0]]), config)
+    small = np.zeros(shape, np.uint8)
+    for name in SEARCHES:
+        with search(name):
+            _, points, scores, lost = track(state, small, config)
+        assert lost.all() and np.isnan(scores).all() and points.tobytes() == state.positions.tobytes(), name
