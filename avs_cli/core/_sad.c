@@ -21,6 +21,22 @@
  * window; computed again rather than the surface kept), which is all the parabola refinement
  * reads. None for a template without a window. Exactly the numbers of the numpy path
  * (tracker._minima): the SAD is an integer sum, the same in any order.
+ *
+ * track(image, cols, templates, side, positions, offsets, reach, subpixel, lost_score,
+ *       points, scores, lost) -> None
+ *
+ *   positions, offsets  bytes-like, P x 2 float64 (column, row) [px]: the last positions and
+ *                       the registered offsets (point minus its template's centre pixel)
+ *   points, scores, lost  writable, P x 2 float64, P float64, P bytes: the outputs
+ *
+ * The whole of tracker.track's loop after its checks, for every template: the window of
+ * centres within +-reach of round(position - offset) (half to even, as Python's round),
+ * clipped to the image (none when the centre is not finite or the window misses the image),
+ * the search above, the parabola vertex along each axis (tracker._parabola_vertex), the score
+ * SAD / side^2 and, when it is at most lost_score, the point (corner + minimum + vertex) +
+ * offset; otherwise the template is lost and keeps its position (score NaN without a window).
+ * The same double operations in the same order as the Python loop, so the same bits: built
+ * without fused multiply-add (setup.py), and the tests compare both paths.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
