@@ -66,8 +66,10 @@ def test_the_svd_helpers_are_numpys_svd_bit_for_bit(M, transposed):
 
 
 def test_the_svd_helpers_take_the_direct_path_here_and_answer_non_finite_input_as_numpy_does():
-    assert linalg._SVD_THIN is not None, "numpy's svd gufuncs moved: the helpers take np.linalg.svd's long way"
-    assert linalg._direct(np.ones((4, 6))) and not linalg._direct(np.ones((4, 6), np.float32))
+    if np.lib.NumpyVersion(np.__version__) >= "2.0.0":  # numpy 1 names its gufuncs otherwise: the long way
+        assert linalg._SVD_THIN is not None, "numpy's svd gufuncs moved: the helpers take np.linalg.svd's long way"
+        assert linalg._direct(np.ones((4, 6)))
+    assert not linalg._direct(np.ones((4, 6), np.float32)) and not linalg._direct(np.ones((0, 6)))
     for bad in (np.nan, np.inf):
         M = np.ones((4, 6))
         M[1, 2] = bad
