@@ -8,7 +8,9 @@ the median of N runs (default 3), ratios are measured in the same run. Rows (iss
 - one re-run in-process (avs reprocess without log or figure), ms per frame (<= 0.33 ms);
   and where its time goes (decode, tracker, features + estimator + controller, the rest);
 - reprocess_many over K = 1 and K = 100 gain sets (avs compare --offline's engine) and the
-  ratio K = 100 / one re-run (<= 3);
+  ratio K = 100 / one re-run (<= 3), the three timed round by round and the ratios the medians
+  of the per-round ones (a change of the machine's speed between them skewed them once: 3.45x
+  where the rounds a minute later gave 2.5x);
 - ``avs reprocess LOG --no-log`` as a subprocess, wall clock incl. start-up, as a multiple of
   real time (>= 50x);
 - ``avs --help`` as a subprocess (<= 0.3 s);
@@ -108,17 +110,29 @@ def main(log: Path, out: Path, repeats: int) -> None:
         print(f"{name:>52}: {seconds:7.2f} s {ms:7.3f} ms/frame {period_ms / ms:7.1f}x real time  {target}")
 
     counter = iter(range(10**6))
-    one = median_s(lambda: reprocess(log, out_dir=out / f"a{next(counter)}", write_log=False, figure=False), repeats)
+    # the one re-run and the K = 1 and K = 100 re-runs round by round, so that a change of the
+    # machine's speed hits all three alike; the ratios are the medians of the per-round ratios
+    rounds: dict[str, list[float]] = {"one": [], "k1": [], "k100": []}
+    for _ in range(repeats):
+        for name, fn in (("one", lambda: reprocess(log, out_dir=out / f"a{next(counter)}", write_log=False,
+                                                   figure=False)),
+                         ("k1", lambda: reprocess_many(log, gain_sets(1))),
+                         ("k100", lambda: reprocess_many(log, gain_sets(100)))):
+            rounds[name].append(median_s(fn, 1))
+    one, k1, k100 = (statistics.median(rounds[name]) for name in ("one", "k1", "k100"))
     per_frame("decode only", median_s(lambda: sum(1 for _ in read_servo_frames(log)), repeats))
     per_frame("re-run in-process (no log, no figure)", one, "(target <= 0.33 ms/frame)")
     for name, seconds in stages(log).items():
         per_frame(f"  of which {name}", seconds)
-    k1 = median_s(lambda: reprocess_many(log, gain_sets(1)), repeats)
-    k100 = median_s(lambda: reprocess_many(log, gain_sets(100)), repeats)
     per_frame("reprocess_many K = 1", k1)
     per_frame("reprocess_many K = 100 (stacked)", k100)
-    print(f"{'K = 100 / K = 1':>52}: {k100 / k1:7.2f}x")
-    print(f"{'K = 100 / one re-run':>52}: {k100 / one:7.2f}x  (target <= 3)")
+
+    def ratio(a: str, b: str) -> str:
+        per_round = [x / y for x, y in zip(rounds[a], rounds[b])]
+        return f"{statistics.median(per_round):7.2f}x (per round {min(per_round):.2f}-{max(per_round):.2f})"
+
+    print(f"{'K = 100 / K = 1':>52}: {ratio('k100', 'k1')}")
+    print(f"{'K = 100 / one re-run':>52}: {ratio('k100', 'one')}  (target <= 3)")
     cli = median_s(lambda: run(["reprocess", str(log), "--no-log", "-q", "--out", str(out / f"c{next(counter)}")]),
                    repeats)
     print(f"{'avs reprocess LOG --no-log (subprocess)':>52}: {cli:7.2f} s {real_s / cli:7.1f}x real time  "
