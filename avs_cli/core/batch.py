@@ -104,9 +104,7 @@ def pinv_damped_batch(
     U, s, Vt = _svd_stack(M)  # (K, a, q), (K, q), (K, q, b)
     if singular_out is not None:
         singular_out.append(s)
-    mu = np.broadcast_to(np.asarray(mu, float), s.shape[:1])
-    rcond = np.broadcast_to(np.asarray(rcond, float), s.shape[:1])
-    scale = np.broadcast_to(np.asarray(scale, float), s.shape[:1])
+    mu, rcond, scale = (_per_set(v, len(s)) for v in (mu, rcond, scale))
     s0 = s[:, 0] if s.shape[1] else np.zeros(len(s))
     keep = s > (rcond * np.maximum(s0, scale))[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -139,8 +137,7 @@ def control_eq14_batch(
     """
     n = J_a.shape[2]
     count = len(J_a)
-    rcond = np.broadcast_to(np.asarray(rcond, float), (count,))
-    mu = np.broadcast_to(np.asarray(mu, float), (count,))
+    rcond, mu = _per_set(rcond, count), _per_set(mu, count)
     if _all_same(J_a) and _all_same(J_x) and _all_same(rcond) and _all_same(mu):
         # sets that differ only in their gains (see _svd_stack): Ĵ_a⁺, N_a and {Ĵ_x N_a}⁺ once,
         # broadcast; each set's slice is the same computation on the same matrices as before
@@ -157,6 +154,20 @@ def control_eq14_batch(
     inner = (K_x @ e_x) - (J_x @ u_a[..., None])[..., 0]  # (K, m)
     u_null = (N_a @ (M_inv @ inner[..., None]))[..., 0]
     return (u_a + u_null, u_null) if terms else u_a + u_null
+
+
+def _per_set(value: np.ndarray | float, count: int) -> np.ndarray:
+    """A per-set parameter (a number or (count,) values) as (count,) floats: the array itself
+    when it is one already, else broadcast."""
+    arr = np.asarray(value, float)
+    return arr if arr.shape == (count,) else np.broadcast_to(arr, (count,))
+
+
+def _all_finite(stack: np.ndarray) -> np.ndarray:
+    """(K,) whether each matrix of ``stack`` (K, r, n) is finite; once for a broadcast stack."""
+    if len(stack) and stack.strides[0] == 0:
+        return np.full(len(stack), bool(np.isfinite(stack[0]).all()))
+    return np.isfinite(stack).all(axis=(1, 2))
 
 
 def _all_same(stack: np.ndarray) -> bool:
@@ -232,7 +243,7 @@ def monitor_stops_batch(
     ``J_a`` (K, 4, n), ``J_x`` (K, m, n), ``clipped_ticks`` (K,) the streak including this tick;
     ``J_a_singular`` (K, 4): Ĵ_a's singular values if known (the control law's SVD), so the
     condition number s_max / s_min needs no second SVD."""
-    finite = np.isfinite(u).all(axis=1) & np.isfinite(J_a).all(axis=(1, 2)) & np.isfinite(J_x).all(axis=(1, 2))
+    finite = np.isfinite(u).all(axis=1) & _all_finite(J_a) & _all_finite(J_x)
     reasons = np.full(len(u), "", dtype=object)
     if clipped_streak_ticks > 0:
         reasons[clipped_ticks >= clipped_streak_ticks] = "clipped_streak"

@@ -94,6 +94,11 @@ def stackable(params: ServoParams) -> bool:
                for f in dataclasses.fields(c) if f.name not in STACKED_CONTROLLER)
 
 
+def _repeated(one: np.ndarray, count: int) -> np.ndarray:
+    """``one`` (...) as a read-only (count, ...) stack of itself (one copy in memory)."""
+    return np.broadcast_to(one, (count, *np.shape(one)))
+
+
 def _rows(config: EstimatorConfig, rows: int) -> np.ndarray:
     return np.array(np.broadcast_to(np.asarray(config.rho, float), (rows,)))
 
@@ -257,6 +262,12 @@ class StackedGroup:
         if k > 0 and not record.estimator_skipped:
             if applied_prev is None:
                 raise ValueError("a stacked re-run feeds the estimator the recorded applied command")
+        if k > 0 and not record.estimator_skipped and self.from_probe:
+            # every set's estimate is the probe's (see _probe_estimates): its update is theirs
+            count = len(self.members)
+            J_a, W_a = _repeated(probe.est_a.J_hat, count), _repeated(probe.est_a.W, count)
+            J_x, W_x = _repeated(probe.est_x.J_hat, count), _repeated(probe.est_x.W, count)
+        elif k > 0 and not record.estimator_skipped:
             u = np.asarray(applied_prev, float)
             norm = float(np.sqrt(u @ u))
             active_a = ~((self.min_norm_a > 0.0) & (norm <= self.min_norm_a))
@@ -352,7 +363,23 @@ class StackedGroup:
         self.first = self.params[0]
         self._start_segment()
 
+    def _probe_estimates(self) -> bool:
+        """Whether every set's Ĵ_a, W_a, Ĵ_x and W_x are the probe's, bit for bit, and stay so:
+        the sets share their estimator parameters (gain-only sets do) and their stacks hold the
+        probe's estimate. Then the probe's own eq. (4) update, in its servo_update, is each
+        set's: the numbers each set's single re-run computes, without a stacked update."""
+        first = self.params[0]
+        if not all(_describe(p.estimator_a) == _describe(first.estimator_a)
+                   and _describe(p.estimator_x) == _describe(first.estimator_x) for p in self.params):
+            return False
+        probe = self.probe
+        return all(stack.shape[1:] == np.shape(one)
+                   and np.ascontiguousarray(stack).tobytes() == np.broadcast_to(one, stack.shape).tobytes()
+                   for stack, one in ((self.J_a, probe.est_a.J_hat), (self.W_a, probe.est_a.W),
+                                      (self.J_x, probe.est_x.J_hat), (self.W_x, probe.est_x.W)))
+
     def _start_segment(self) -> None:
+        self.from_probe = self._probe_estimates()
         self.segment = Segment()
         self.stretches = [Stacked(self.segment, col, 0) for col in range(len(self.members))]
         for i, stretch in zip(self.members, self.stretches):

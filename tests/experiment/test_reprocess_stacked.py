@@ -85,3 +85,28 @@ def test_a_set_the_monitor_stops_leaves_the_stack_and_matches_its_single_rerun(t
     assert any(r == {"clipped_streak"} for r in reasons), reasons  # the test exercises a stop
     for overrides, a, b in zip(sets, stacked, alone):
         assert_same_steps(a.steps, b.steps, overrides)
+
+
+def test_gain_only_sets_take_the_probes_estimate_the_bits_of_their_single_reruns(tiny_logs, monkeypatch):
+    # sets that differ only in gains share their estimator: the stack holds the probe's own
+    # eq. (4) update, so each set's Ĵ is the very numbers its single re-run computes
+    log = tiny_logs("eq14")
+    gains = [[], ["controller.K_a=[0.3, 0.3, 0.8, 1.5]"], ["controller.K_x=0.01"], ["controller.rate_limit=0.05"]]
+    groups = []
+    start = offline_batch.StackedGroup._start_segment
+
+    def recording(self):
+        start(self)
+        groups.append(self.from_probe)
+
+    monkeypatch.setattr(offline_batch.StackedGroup, "_start_segment", recording)
+    _, _, _, stacked = reprocess_many(log, gains)
+    _, _, _, alone = reprocess_many(log, gains, stacked=False)
+    assert groups and all(groups)
+    for a, b in zip(stacked, alone):
+        for x, y in zip(a.steps, b.steps):
+            assert x.J_a_hat.tobytes() == y.J_a_hat.tobytes() and x.J_x_hat.tobytes() == y.J_x_hat.tobytes()
+    # a set with its own estimator parameters: the stacked update, set by set
+    groups.clear()
+    reprocess_many(log, [[], ["estimator.rho_a=0.9"]])
+    assert groups and not any(groups)
