@@ -262,20 +262,19 @@ class StackedGroup:
         if k > 0 and not record.estimator_skipped:
             if applied_prev is None:
                 raise ValueError("a stacked re-run feeds the estimator the recorded applied command")
-        if k > 0 and not record.estimator_skipped and self.from_probe:
-            # every set's estimate is the probe's (see _probe_estimates): its update is theirs
-            count = len(self.members)
-            J_a, W_a = _repeated(probe.est_a.J_hat, count), _repeated(probe.est_a.W, count)
-            J_x, W_x = _repeated(probe.est_x.J_hat, count), _repeated(probe.est_x.W, count)
-        elif k > 0 and not record.estimator_skipped:
-            u = np.asarray(applied_prev, float)
-            norm = float(np.sqrt(u @ u))
-            active_a = ~((self.min_norm_a > 0.0) & (norm <= self.min_norm_a))
-            active_x = ~((self.min_norm_x > 0.0) & (norm <= self.min_norm_x))
-            x = np.asarray(record.points, float).reshape(-1)
-            J_a, W_a = batch.estimator_update_batch(J_a, W_a, record.affine - x_a_prev, u, self.rho_a, self.rls_a,
-                                                    active_a)
-            J_x, W_x = batch.estimator_update_batch(J_x, W_x, x - x_prev, u, self.rho_x, self.rls_x, active_x)
+            if self.from_probe:  # every set's estimate is the probe's (_probe_estimates): so is its update
+                count = len(self.members)
+                J_a, W_a = _repeated(probe.est_a.J_hat, count), _repeated(probe.est_a.W, count)
+                J_x, W_x = _repeated(probe.est_x.J_hat, count), _repeated(probe.est_x.W, count)
+            else:
+                u = np.asarray(applied_prev, float)
+                norm = float(np.sqrt(u @ u))
+                active_a = ~((self.min_norm_a > 0.0) & (norm <= self.min_norm_a))
+                active_x = ~((self.min_norm_x > 0.0) & (norm <= self.min_norm_x))
+                x = np.asarray(record.points, float).reshape(-1)
+                J_a, W_a = batch.estimator_update_batch(J_a, W_a, record.affine - x_a_prev, u, self.rho_a,
+                                                        self.rls_a, active_a)
+                J_x, W_x = batch.estimator_update_batch(J_x, W_x, x - x_prev, u, self.rho_x, self.rls_x, active_x)
         x_a = np.asarray(record.affine, float)
         x_ctrl = np.asarray(points_ctrl, float).reshape(-1)
         x_d = np.asarray(record.points_desired, float).reshape(-1)
