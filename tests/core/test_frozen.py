@@ -21,7 +21,8 @@ def test_evolve_is_replace_on_every_field(cls):
     original = cls(**{f.name: object() for f in fields})  # a distinct object per field
     for changed in fields:
         value = np.arange(3)
-        got, expected = evolve(original, **{changed.name: value}), dataclasses.replace(original, **{changed.name: value})
+        change = {changed.name: value}
+        got, expected = evolve(original, **change), dataclasses.replace(original, **change)
         assert type(got) is cls and got is not original
         for f in fields:
             assert getattr(got, f.name) is getattr(expected, f.name)
