@@ -10,17 +10,20 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
 _TINY = np.finfo(float).tiny
 
+_SVD_THIN: Any = None
+_SVD_VALUES: Any = None
 try:  # numpy's own LAPACK gufuncs, the ones np.linalg.svd calls for a real 2-D matrix (numpy 2)
     from numpy.linalg import _umath_linalg
 
     _SVD_THIN, _SVD_VALUES = _umath_linalg.svd_s, _umath_linalg.svd
-except (ImportError, AttributeError):  # another layout: np.linalg.svd itself
-    _SVD_THIN = _SVD_VALUES = None
+except (ImportError, AttributeError):  # another layout (numpy 1): np.linalg.svd itself
+    pass
 
 
 def _direct(M: np.ndarray) -> bool:
@@ -37,7 +40,7 @@ def svd_thin(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     so its errors (LinAlgError: SVD did not converge) are the same too."""
     if not _direct(M):
         return tuple(np.linalg.svd(M, full_matrices=False))  # type: ignore[return-value]
-    U, s, Vt = _SVD_THIN(M, signature="d->ddd")  # type: ignore[misc]
+    U, s, Vt = _SVD_THIN(M, signature="d->ddd")
     if not s[0] == s[0]:  # LAPACK did not converge (NaN): numpy raises
         return tuple(np.linalg.svd(M, full_matrices=False))  # type: ignore[return-value]
     return U, s, Vt
@@ -47,7 +50,7 @@ def singular_values(M: np.ndarray) -> np.ndarray:
     """``np.linalg.svd(M, compute_uv=False)``, the same bits, as :func:`svd_thin`."""
     if not _direct(M):
         return np.linalg.svd(M, compute_uv=False)
-    s = _SVD_VALUES(M, signature="d->d")  # type: ignore[misc]
+    s = _SVD_VALUES(M, signature="d->d")
     if not s[0] == s[0]:
         return np.linalg.svd(M, compute_uv=False)
     return s
