@@ -100,6 +100,7 @@ from avs_cli.cli import (  # noqa: E402,F401  (registers the commands)
 
 
 def main() -> None:
+    """The ``avs`` program: the command, then the process's exit (typer ends it with sys.exit)."""
     from avs_cli.cli.early_workers import start_early
 
     start_early(sys.argv[1:])  # a many-run command's workers import while typer parses
@@ -108,3 +109,22 @@ def main() -> None:
     except AvsError as exc:
         typer.echo(f"avs: error: {exc}", err=True)
         sys.exit(2)
+    finally:
+        _exit_lightly()
+
+
+def _exit_lightly() -> None:
+    """Spare the exit its walks over every object the imports made.
+
+    At exit the interpreter collects its garbage over all of memory, and a command that ran
+    the simulation holds ~100,000 objects of pybullet, matplotlib and pydantic: 0.1-0.2 s
+    after the work is done (measured 24 Dec, 0.87-0.92 s against 0.68-0.70 s for a process
+    that imports what ``avs run`` does and exits). The young garbage is collected now (its
+    finalisers run), the rest is frozen out of the exit's collections (``gc.freeze``); atexit
+    handlers, flushes and the modules' teardown run as before. Nothing of ours waits for a
+    collection: every file is written through a ``with`` block and renamed into place.
+    """
+    import gc
+
+    gc.collect(1)
+    gc.freeze()

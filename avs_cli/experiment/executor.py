@@ -60,6 +60,7 @@ import os
 import re
 import shutil
 import signal
+import sys
 import tarfile
 import tempfile
 import time
@@ -241,6 +242,33 @@ def worker_context(*preload: str, start: bool = False) -> Any:
     return context
 
 
+@contextlib.contextmanager
+def main_script_hidden(hide: bool = True) -> Iterator[None]:
+    """Processes started inside do not run the caller's main script again.
+
+    A ``forkserver`` (or ``spawn``) child re-runs the script its parent was started as
+    (``__main__``'s file, as ``__mp_main__``), so that functions defined there unpickle. Ours
+    run this package's functions only (:func:`_worker_main`, :func:`run_packed`, a module's
+    function in :func:`side_by_side`), and for ``avs`` that script imports the whole command
+    line (typer, rich, every command): 0.02-0.04 s in each worker, each LocalCluster worker
+    and each figure process, before it can take its first task (measured 24 Dec on a batch
+    of 8 short runs: a worker took its first task 0.05 s after the server's preload with the
+    script run again, 0.025 s without). So ``__main__``'s ``__file__`` is hidden while they
+    start; a main module run as ``python -m`` is left alone (its children skip it anyway),
+    and so is everything with ``hide`` False.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if not hide or main is None or path is None or getattr(main, "__spec__", None) is not None:
+        yield
+        return
+    del main.__file__
+    try:
+        yield
+    finally:
+        main.__file__ = path
+
+
 def _worker_main(conn: Connection, cv_threads: int) -> None:
     """A local worker: import the simulation once, say ready, then run tasks until told to stop."""
     # Ctrl-C is the client's to handle (it kills us): out of the terminal's process group, and
@@ -291,7 +319,8 @@ class _Worker:
         self.conn, child = context.Pipe()
         self.process = context.Process(target=_worker_main, args=(child, cv_threads), daemon=True,
                                        name="avs-worker")
-        self.process.start()
+        with main_script_hidden():
+            self.process.start()
         child.close()
         self.ready = False
         self.task: _Task | None = None
@@ -538,7 +567,9 @@ class DaskExecutor:
             # workers inherit this configuration from their nannies. The nannies start their
             # workers as local workers start (forkserver where there is one: a fork of a server
             # that has imported Dask already, instead of a fresh interpreter importing it again)
-            with dask.config.set({**LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-method": start_method()}):
+            config = {**LOCAL_CLUSTER_CONFIG, "distributed.worker.multiprocessing-method": start_method()}
+            # main_script_hidden: the workers start while the cluster does (a restart later runs the script)
+            with dask.config.set(config), main_script_hidden():
                 self._cluster = distributed.LocalCluster(
                     n_workers=self.n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
                     # loopback only (scheduler, workers, nanny); no dashboard: the scheduler's small
@@ -663,8 +694,9 @@ def side_by_side(fn: Callable[..., Any], calls: Sequence[tuple], processes: int 
 
     count = min(len(calls), processes or os.cpu_count() or 1)
     # Ctrl-C is the caller's to handle, as for the workers: the pool's processes ignore it
-    with ProcessPoolExecutor(count, mp_context=worker_context(), initializer=signal.signal,
-                             initargs=(signal.SIGINT, signal.SIG_IGN)) as pool:
+    with main_script_hidden(fn.__module__ != "__main__"), ProcessPoolExecutor(
+            count, mp_context=worker_context(), initializer=signal.signal,
+            initargs=(signal.SIGINT, signal.SIG_IGN)) as pool:
         return list(pool.map(fn, *zip(*calls, strict=True)))
 
 

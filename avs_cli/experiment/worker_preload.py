@@ -8,12 +8,20 @@ run took 2.0-2.25 s against 1.6-1.9 s for the runs after it):
 
 - the simulation, the servo pipeline, the log writers and matplotlib (``experiment.run``);
 - the log's type store (its ~25 definitions parsed);
-- matplotlib's font look-up and its mathtext parser (the figures' axis labels use both).
+- matplotlib's font look-up and its mathtext parser (the figures' axis labels use both);
+- then everything it holds is frozen out of the garbage collector (``gc.freeze``): a forked
+  worker's first collection would otherwise walk the ~100,000 objects of these imports and
+  write to every page of them (their copy on write), ~0.05 s before its first run could start
+  (measured 24 Dec: a worker took its first task 0.08-0.13 s after the server's preload, now
+  0.025 s; the same for the processes that draw a batch's figures); the workers share those
+  pages with the server instead.
 
 Nothing here changes what a run computes or writes.
 """
 
 from __future__ import annotations
+
+import gc
 
 import avs_cli.experiment.run  # noqa: F401 - pybullet, OpenCV, matplotlib, the pipeline
 from avs_cli.experiment.plots import warm_up
@@ -21,3 +29,4 @@ from avs_cli.logio.convert import typestore
 
 typestore()
 warm_up()
+gc.freeze()

@@ -78,3 +78,25 @@ def test_the_installed_avs_help_runs_in_a_subprocess():
     done = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
     assert "reprocess" in done.stdout and "replay" in done.stdout
+
+
+EXITS = """
+import atexit, sys, tempfile
+from pathlib import Path
+held = tempfile.TemporaryDirectory()  # cleaned by its finaliser at exit, as a command's would be
+Path(sys.argv[1]).write_text(held.name)
+atexit.register(print, "atexit ran", flush=True)
+sys.argv[1:] = ["--version"]
+from avs_cli.cli import main
+main()
+"""
+
+
+def test_the_program_exits_lightly_with_its_output_and_exit_handlers_intact(tmp_path):
+    # main() freezes the objects left at its end out of the exit's collections; the output,
+    # the atexit handlers and the finalisers they run are the same
+    where = tmp_path / "held.txt"
+    done = subprocess.run([sys.executable, "-c", EXITS, str(where)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == [f"avs {__import__('avs_cli').__version__}", "atexit ran"]
+    assert not Path(where.read_text()).exists()

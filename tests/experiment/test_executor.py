@@ -311,12 +311,65 @@ def test_the_servers_exit_is_imported_by_the_server_only():
 def test_the_preload_pays_the_first_runs_first_use_costs():
     # in a fresh interpreter: importing the preload builds the log's type store and
     # matplotlib's mathtext parser, which the first run would otherwise build
-    script = ("import matplotlib.mathtext as m, avs_cli.logio.convert as c; "
+    # matplotlib's mathtext parser, which the first run would otherwise build; then it freezes
+    # what it holds out of the garbage collector (a forked worker's collections skip it)
+    script = ("import gc, matplotlib.mathtext as m, avs_cli.logio.convert as c; "
               "before = (m.MathTextParser._parser is None, c.typestore.cache_info().currsize); "
+              "frozen = gc.get_freeze_count(); "
               "import avs_cli.experiment.worker_preload; "
-              "print(before, (m.MathTextParser._parser is None, c.typestore.cache_info().currsize))")
+              "print(before, (m.MathTextParser._parser is None, c.typestore.cache_info().currsize), "
+              "frozen, gc.get_freeze_count() > 50_000)")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "(True, 0) (False, 1)"
+    assert out.strip() == "(True, 0) (False, 1) 0 True"
+
+
+def test_processes_started_while_the_main_script_is_hidden_do_not_run_it(monkeypatch):
+    import multiprocessing.spawn
+    import types
+
+    from avs_cli.experiment.executor import main_script_hidden
+
+    script = types.ModuleType("__main__")
+    script.__file__, script.__spec__ = "/somewhere/avs", None
+    monkeypatch.setitem(sys.modules, "__main__", script)
+    assert multiprocessing.spawn.get_preparation_data("w")["init_main_from_path"] == "/somewhere/avs"
+    with main_script_hidden():
+        assert "init_main_from_path" not in multiprocessing.spawn.get_preparation_data("w")
+    assert script.__file__ == "/somewhere/avs"
+    with pytest.raises(RuntimeError), main_script_hidden():
+        raise RuntimeError("restored all the same")
+    assert script.__file__ == "/somewhere/avs"
+    with main_script_hidden(hide=False):  # e.g. side_by_side of a function defined in the script
+        assert multiprocessing.spawn.get_preparation_data("w")["init_main_from_path"] == "/somewhere/avs"
+
+
+MAIN_SCRIPT = """
+import os, sys
+from pathlib import Path
+with open(sys.argv[1], "a") as marks:  # each process that runs this script leaves a line
+    marks.write("ran\\n")
+if __name__ == "__main__":
+    from avs_cli.experiment.executor import LocalExecutor, side_by_side
+    with LocalExecutor(1) as executor:
+        assert list(executor.map([], Path(sys.argv[1]).parent / "runs")) == []
+        executor._workers.append(__import__("avs_cli.experiment.executor", fromlist=["_Worker"])._Worker(
+            executor._context, 1))
+    side_by_side(os.getpid, [(), ()], processes=2)
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="no forkserver")
+def test_workers_and_figure_processes_of_a_script_do_not_run_the_script_again(tmp_path):
+    # a script's forkserver children re-run the script (as __mp_main__) unless it is hidden:
+    # here a worker and two side_by_side processes start, and only the parent leaves its line
+    from avs_cli.experiment.executor import start_method
+
+    if start_method() != "forkserver":
+        pytest.skip("no forkserver here")
+    script, marks = tmp_path / "script.py", tmp_path / "marks.txt"
+    script.write_text(MAIN_SCRIPT)
+    subprocess.run([sys.executable, str(script), str(marks)], check=True, timeout=120)
+    assert marks.read_text() == "ran\n"
 
 
 def test_a_run_is_the_same_whatever_opencv_thread_count_its_worker_has(tmp_path):
