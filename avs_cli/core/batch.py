@@ -55,8 +55,7 @@ def estimator_update_batch(
         # broadcast: one set's update is each one's, the same operations on the same numbers
         J_one, W_one = estimator_update_batch(J_hat[:1], W[:1], dx, u, rho[:1], rls,
                                               None if active is None else active[:1])
-        return (np.broadcast_to(J_one, (count, *J_one.shape[1:])),
-                np.broadcast_to(W_one, (count, *W_one.shape[1:])))
+        return repeated(J_one, count), repeated(W_one, count)
     error = dx - J_hat @ u  # (K, r)
     Wu = W @ u  # (K, r, n)
     denom = rho + Wu @ u  # (K, r)
@@ -83,8 +82,7 @@ def _svd_stack(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if len(M) > 1 and bool((M == M[:1]).all()):  # NaN ≠ NaN: a stack with a NaN takes K calls
         U, s, Vt = np.linalg.svd(M[:1], full_matrices=False)
         count = len(M)
-        return (np.broadcast_to(U, (count, *U.shape[1:])), np.broadcast_to(s, (count, *s.shape[1:])),
-                np.broadcast_to(Vt, (count, *Vt.shape[1:])))
+        return repeated(U, count), repeated(s, count), repeated(Vt, count)
     U, s, Vt = np.linalg.svd(M, full_matrices=False)
     return U, s, Vt
 
@@ -145,7 +143,7 @@ def control_eq14_batch(
     shared: list[np.ndarray] = []
     J_a_pinv = pinv_damped_batch(J_a, 0.0, rcond, singular_out=shared)  # (K or 1, n, 4)
     if singular_out is not None:
-        singular_out.append(np.broadcast_to(shared[0], (count, *shared[0].shape[1:])))
+        singular_out.append(repeated(shared[0], count))
     N_a = np.eye(n) - J_a_pinv @ J_a  # (K or 1, n, n)
     u_a = (J_a_pinv @ (K_a @ e_a)[..., None])[..., 0]  # (K, n)
     M = J_x @ N_a  # (K or 1, m, n)
@@ -154,6 +152,12 @@ def control_eq14_batch(
     inner = (K_x @ e_x) - (J_x @ u_a[..., None])[..., 0]  # (K, m)
     u_null = (N_a @ (M_inv @ inner[..., None]))[..., 0]
     return (u_a + u_null, u_null) if terms else u_a + u_null
+
+
+def repeated(first: np.ndarray, count: int) -> np.ndarray:
+    """``first`` (1, ...), one set's array, as a read-only (count, ...) stack of it: every
+    set's slice is the same numbers, held once in memory."""
+    return np.broadcast_to(first, (count, *first.shape[1:]))
 
 
 def _per_set(value: np.ndarray | float, count: int) -> np.ndarray:

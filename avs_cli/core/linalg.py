@@ -33,27 +33,36 @@ def _direct(M: np.ndarray) -> bool:
     return _SVD_THIN is not None and M.dtype == np.float64 and M.ndim == 2 and M.size > 0 and math.isfinite(M.sum())
 
 
+def _numpy_thin(M: np.ndarray) -> Any:
+    return tuple(np.linalg.svd(M, full_matrices=False))
+
+
+def _numpy_values(M: np.ndarray) -> Any:
+    return np.linalg.svd(M, compute_uv=False)
+
+
+def _svd(M: np.ndarray, gufunc: Any, signature: str, numpys: Any) -> Any:
+    """``numpys(M)`` (np.linalg.svd as asked), the same bits, by numpy's LAPACK ``gufunc``
+    where :func:`_direct` allows; otherwise, or where LAPACK did not converge (NaN in the
+    singular values), np.linalg.svd itself, so its errors are numpy's."""
+    if not _direct(M):
+        return numpys(M)
+    out = gufunc(M, signature=signature)
+    s = out[1] if isinstance(out, tuple) else out
+    return out if s[0] == s[0] else numpys(M)
+
+
 def svd_thin(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(U, s, Vᵀ) = ``np.linalg.svd(M, full_matrices=False)``, the same bits: numpy's LAPACK
     gufunc called as np.linalg.svd calls it, without its dispatch (~5 of its ~11 µs on the
     4x6 Ĵ_a of eq. (14)). A matrix that is not finite float64 2-D goes through np.linalg.svd,
     so its errors (LinAlgError: SVD did not converge) are the same too."""
-    if not _direct(M):
-        return tuple(np.linalg.svd(M, full_matrices=False))  # type: ignore[return-value]
-    U, s, Vt = _SVD_THIN(M, signature="d->ddd")
-    if not s[0] == s[0]:  # LAPACK did not converge (NaN): numpy raises
-        return tuple(np.linalg.svd(M, full_matrices=False))  # type: ignore[return-value]
-    return U, s, Vt
+    return _svd(M, _SVD_THIN, "d->ddd", _numpy_thin)
 
 
 def singular_values(M: np.ndarray) -> np.ndarray:
     """``np.linalg.svd(M, compute_uv=False)``, the same bits, as :func:`svd_thin`."""
-    if not _direct(M):
-        return np.linalg.svd(M, compute_uv=False)
-    s = _SVD_VALUES(M, signature="d->d")
-    if not s[0] == s[0]:
-        return np.linalg.svd(M, compute_uv=False)
-    return s
+    return _svd(M, _SVD_VALUES, "d->d", _numpy_values)
 
 
 @lru_cache(maxsize=16)

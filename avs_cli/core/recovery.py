@@ -250,12 +250,13 @@ def track_checked(
     # track's arrays are its own (the new state holds a copy of the points): changed in place;
     # most ticks nothing jumps and nothing is lost, and the state track made stays as it is
     changed = False
-    if config.consistency_px > 0.0 and not _surely_consistent(previous, points, ~lost, config.consistency_px):
-        jumped = _consistency_losses_exact(previous, points, ~lost, config.consistency_px)
-        points[jumped] = previous[jumped]  # a lost template keeps its last position
-        lost |= jumped
-        status[jumped] = TRACK_LOST_JUMP
-        changed = True
+    if config.consistency_px > 0.0:
+        jumped = consistency_losses(previous, points, ~lost, config.consistency_px)
+        if jumped.any():
+            points[jumped] = previous[jumped]  # a lost template keeps its last position
+            lost |= jumped
+            status[jumped] = TRACK_LOST_JUMP
+            changed = True
     if config.reacquire_search_px > 0 and state.wide_tiles is not None and lost.any():
         _reacquire(state, image, tconfig, config, points, scores, lost, status)
         changed = True

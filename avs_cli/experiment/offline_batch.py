@@ -94,11 +94,6 @@ def stackable(params: ServoParams) -> bool:
                for f in dataclasses.fields(c) if f.name not in STACKED_CONTROLLER)
 
 
-def _repeated(one: np.ndarray, count: int) -> np.ndarray:
-    """``one`` (...) as a read-only (count, ...) stack of itself (one copy in memory)."""
-    return np.broadcast_to(one, (count, *np.shape(one)))
-
-
 def _rows(config: EstimatorConfig, rows: int) -> np.ndarray:
     return np.array(np.broadcast_to(np.asarray(config.rho, float), (rows,)))
 
@@ -264,8 +259,8 @@ class StackedGroup:
                 raise ValueError("a stacked re-run feeds the estimator the recorded applied command")
             if self.from_probe:  # every set's estimate is the probe's (_probe_estimates): so is its update
                 count = len(self.members)
-                J_a, W_a = _repeated(probe.est_a.J_hat, count), _repeated(probe.est_a.W, count)
-                J_x, W_x = _repeated(probe.est_x.J_hat, count), _repeated(probe.est_x.W, count)
+                J_a, W_a = batch.repeated(probe.est_a.J_hat[None], count), batch.repeated(probe.est_a.W[None], count)
+                J_x, W_x = batch.repeated(probe.est_x.J_hat[None], count), batch.repeated(probe.est_x.W[None], count)
             else:
                 u = np.asarray(applied_prev, float)
                 norm = float(np.sqrt(u @ u))
