@@ -112,3 +112,49 @@ x = lambda: """not a docstring"""
     for path in sorted((ROOT / "avs_cli").rglob("*.py")) + sorted((ROOT / "tests").rglob("*.py")):
         tree = ast.parse(path.read_text())
         assert _docstring_lines(tree) == _docstring_lines_by_full_walk(tree), path
+
+
+def _pins() -> dict[str, str]:
+    """constraints.txt as {normalised distribution name: version}."""
+    pins = {}
+    for line in (ROOT / "constraints.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            pins[name.strip().lower().replace("_", "-")] = version.strip()
+    return pins
+
+
+def test_every_published_page_was_made_in_the_environment_constraints_txt_pins():
+    # the same code in another environment can give other numbers: each page records where it
+    # was made, and that must be what constraints.txt pins (CI installs with it)
+    from avs_cli.experiment.fingerprint import NUMERIC_DISTRIBUTIONS
+
+    pins = _pins()
+    assert set(NUMERIC_DISTRIBUTIONS) <= set(pins), "constraints.txt must pin every numeric distribution"
+    made_on = (ROOT / "constraints.txt").read_text().split("(Python ", 1)[1].split(",", 1)[0]
+    for page in sorted((ROOT / "results").glob("*/README.md")):
+        recorded = read_stamp(page.read_text())
+        assert recorded is not None, page
+        env = dict(recorded.environment)
+        assert env, f"{page.relative_to(ROOT)} records no environment: regenerate it with `{recorded.command}`"
+        wrong = {n: (env.get(n), pins[n]) for n in NUMERIC_DISTRIBUTIONS if env.get(n) != pins[n]}
+        assert not wrong, (f"{page.relative_to(ROOT)} was made with {wrong} (made, pinned): regenerate it in a "
+                           "virtualenv installed with -c constraints.txt, or write the constraints afresh")
+        assert env["python"].startswith(made_on + "."), (env["python"], made_on)
+
+
+def test_a_stamp_records_the_installed_versions_and_reads_back(tmp_path):
+    import platform
+
+    import numpy
+
+    from avs_cli.experiment.fingerprint import footer
+
+    (tmp_path / "in.yaml").write_text("x: 1\n")
+    made = stamp([Path("in.yaml")], tmp_path, "avs study")
+    env = dict(made.environment)
+    assert env["numpy"] == numpy.__version__ and env["python"] == platform.python_version()
+    assert read_stamp(footer(made)) == made
+    assert f"numpy {numpy.__version__}" in footer(made)
+    old = made.line().replace(', "environment": ' + __import__("json").dumps(env), "")  # a page from before
+    assert read_stamp(old).environment == () and read_stamp(old).sha256 == made.sha256

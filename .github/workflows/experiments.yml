@@ -27,13 +27,15 @@ jobs:
       - uses: actions/checkout@v4
       - uses: actions/setup-python@v5
         with:
-          python-version: "3.12"
+          python-version: "3.11"  # the published pages' environment (constraints.txt)
           cache: pip
-          cache-dependency-path: pyproject.toml
+          cache-dependency-path: |
+            pyproject.toml
+            constraints.txt
       - name: Install
         run: |
           python -m pip install --upgrade pip
-          pip install -e '.[test,dask]'
+          pip install -e '.[test,dask]' -c constraints.txt
       - name: Batch (every scenario, its expectations judged)
         id: batch
         run: avs batch scenarios/ --exclude scenarios/study --junit results/junit.xml --out results/batch-ci
@@ -66,13 +68,15 @@ jobs:
       - uses: actions/checkout@v4
       - uses: actions/setup-python@v5
         with:
-          python-version: "3.12"
+          python-version: "3.11"  # the published pages' environment (constraints.txt)
           cache: pip
-          cache-dependency-path: pyproject.toml
+          cache-dependency-path: |
+            pyproject.toml
+            constraints.txt
       - name: Install
         run: |
           python -m pip install --upgrade pip
-          pip install -e '.[test]'
+          pip install -e '.[test]' -c constraints.txt
       - name: Study page is up to date
         run: |
           if [ -f results/study/README.md ]; then
