@@ -47,7 +47,8 @@ def batch_command(
         help="Join an existing Dask cluster, e.g. tcp://head:8786 (implies --executor dask).")] = None,
     resume: Annotated[bool, typer.Option(
         "--resume",
-        help="Continue the batch in --out: skip runs that completed with the same scenario, run the rest.")] = False,
+        help="Continue the batch in --out: skip runs that completed with the same scenario, code and "
+             "library versions; run the rest.")] = False,
     timeout: Annotated[float | None, typer.Option(
         "--timeout", min=0.1,
         help="Seconds one run may take; a run past it is stopped and recorded as timeout.")] = None,

@@ -41,6 +41,7 @@ from avs_cli import __version__
 from avs_cli.errors import OutputError
 from avs_cli.experiment import expect
 from avs_cli.experiment.executor import Executor, RunOutcome, RunSpec, side_by_side
+from avs_cli.experiment.fingerprint import made_with
 from avs_cli.experiment.sweep import Plan, PlannedRun, Target
 from avs_cli.logio.safe_io import atomic_path, output_error, write_atomic
 
@@ -127,6 +128,7 @@ def row_of(run: PlannedRun, target: Target, outcome: RunOutcome, out_dir: Path) 
         "params": {k: v for k, v in run.params},
         "seed": run.seed,
         "spec_hash": run.spec_hash,
+        "made_with": made_with(),  # the client's code and libraries (Dask workers need the same install)
         "status": outcome.status,
         "verdict": outcome.verdict,
         "outcome": None if summary is None else summary.get("outcome"),
@@ -532,11 +534,15 @@ def batch_folder(out_dir: Path, resume: bool) -> Iterator[Path]:
 
 def finished_rows(out_dir: Path, plan: Plan) -> dict[str, dict]:
     """The rows of an earlier batch in ``out_dir`` that still match the plan: same run id and
-    spec hash, completed, its summary still there. The rest is run again."""
+    spec hash, made by today's code in today's environment (``fingerprint.made_with``: a row
+    of other code or other library versions is run again, so that a resumed batch does not mix
+    them), completed, its summary still there. The rest is run again."""
     wanted = {r.run_id: r.spec_hash for r in plan.runs}
+    now = made_with()
     done = {}
     for run_id, row in _read_finished(out_dir).items():
-        if wanted.get(run_id) == row.get("spec_hash") and row.get("status") == "completed" and (
+        if wanted.get(run_id) == row.get("spec_hash") and row.get("made_with") == now and (
+                row.get("status") == "completed") and (
                 row.get("run_dir") and (out_dir / row["run_dir"] / "summary.json").is_file()):
             done[run_id] = row
     return done

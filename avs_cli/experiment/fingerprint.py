@@ -118,15 +118,28 @@ def fingerprint(inputs: Sequence[Path], root: Path, code: str | None = None) -> 
 
 def environment() -> dict[str, str]:
     """Python's version and the installed versions of :data:`NUMERIC_DISTRIBUTIONS`."""
+    return dict(_environment())
+
+
+@cache
+def _environment() -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
-    found = {"python": platform.python_version()}
+    found = [("python", platform.python_version())]
     for name in NUMERIC_DISTRIBUTIONS:
         try:
-            found[name] = version(name)
+            found.append((name, version(name)))
         except PackageNotFoundError:
-            found[name] = "not installed"
-    return found
+            found.append((name, "not installed"))
+    return tuple(found)
+
+
+def made_with() -> dict:
+    """What a run's numbers depend on besides its scenario: this process's :func:`code_hash`
+    and :func:`environment`. A batch records it in every row, and ``--resume`` runs a row
+    again when it differs, so that a batch never mixes runs of two codes or environments (its
+    ``batch.json`` code hash, which a page made from it is stamped with, holds for every row)."""
+    return {"code_sha256": code_hash(), "environment": environment()}
 
 
 @dataclass(frozen=True)

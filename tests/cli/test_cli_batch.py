@@ -129,6 +129,26 @@ def test_resume_skips_what_completed_and_runs_what_is_missing(finished, tmp_path
     assert _without_timings(_index(copy)) == _without_timings(_index(out))
 
 
+def test_resume_runs_again_what_other_code_or_other_libraries_made(finished, tmp_path):
+    # a batch must not mix runs of two codes or environments: its batch.json code hash (what a
+    # page made from it is stamped with) would not hold for every row
+    tmp, out, _ = finished
+    copy = tmp_path / "copy"
+    subprocess.run(["cp", "-a", str(out), str(copy)], check=True)
+    rows = [json.loads(line) for line in (copy / "runs.jsonl").read_text().splitlines()]
+    assert {json.dumps(r["made_with"], sort_keys=True) for r in rows} == {json.dumps(rows[0]["made_with"],
+                                                                                    sort_keys=True)}
+    assert set(rows[0]["made_with"]) == {"code_sha256", "environment"}
+    rows[0]["made_with"]["code_sha256"] = "other code"
+    rows[1]["made_with"]["environment"]["numpy"] = "1.0.0"
+    (copy / "runs.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    scenario, sweep = tmp / "quick.yaml", tmp / "rates.yaml"
+    result = runner.invoke(app, ["batch", str(sweep), str(scenario), "--out", str(copy), "--resume"])
+    assert result.exit_code == 0, result.output
+    assert result.output.count("completed") == 2  # the two rows of other code and libraries ran again
+    assert _without_timings(_index(copy)) == _without_timings(_index(out))
+
+
 def test_a_failing_expectation_exits_1_and_is_a_junit_failure(tmp_path):
     scenario, sweep = _files(tmp_path, sweep_expect="max(all.peak_point_error_px) < 0.001 px")
     out = tmp_path / "out"
