@@ -8,30 +8,45 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Final, Literal
+from typing import TYPE_CHECKING, Final, Literal
 
 from avs_cli.errors import LogError
 from avs_cli.logio.convert import Serialized
 from avs_cli.logio.mcap_sink import McapSink
 from avs_cli.logio.records import FrameTransform, Scene, ServoStep, Tick
-from avs_cli.logio.rosbag1_sink import Rosbag1Sink
-from avs_cli.logio.rosbag2_sink import Rosbag2Sink, Storage
 from avs_cli.logio.sink import LogSink
+
+if TYPE_CHECKING:
+    from avs_cli.logio.rosbag2_sink import Storage
 
 LogFormat = Literal["mcap", "rosbag2", "rosbag1"]
 
-_Factory = Callable[[Path, Mapping[str, str], Storage, Scene | None, Sequence[Serialized]], LogSink]
+_Factory = Callable[[Path, Mapping[str, str], "Storage", Scene | None, Sequence[Serialized]], LogSink]
+
+
+def _rosbag2(path: Path, metadata: Mapping[str, str], storage: Storage, scene: Scene | None,
+             latched: Sequence[Serialized]) -> LogSink:
+    # the bag writers load with their format only: rosbags' ROS 2 writer and its YAML are
+    # ~0.04 s of every run's import otherwise (of the workers' server's, on a batch's critical path)
+    from avs_cli.logio.rosbag2_sink import Rosbag2Sink
+
+    return Rosbag2Sink(path, metadata, storage, scene, latched)
+
+
+def _rosbag1(path: Path, metadata: Mapping[str, str], storage: Storage, scene: Scene | None,
+             latched: Sequence[Serialized]) -> LogSink:
+    from avs_cli.logio.rosbag1_sink import Rosbag1Sink
+
+    return Rosbag1Sink(path, metadata, scene=scene, latched=latched)
+
+
 #: Format → a factory (path, metadata, rosbag2 storage, scene, latched) → sink.
 SINKS: Final[dict[str, _Factory]] = {
     "mcap": lambda path, metadata, storage, scene, latched: McapSink(
         path, metadata, scene=scene, latched=latched
     ),
-    "rosbag2": lambda path, metadata, storage, scene, latched: Rosbag2Sink(
-        path, metadata, storage, scene, latched
-    ),
-    "rosbag1": lambda path, metadata, storage, scene, latched: Rosbag1Sink(
-        path, metadata, scene=scene, latched=latched
-    ),
+    "rosbag2": _rosbag2,
+    "rosbag1": _rosbag1,
 }
 #: Format → the log's name inside a run's output folder (rosbag2: a directory).
 LOG_NAMES: Final[dict[str, str]] = {

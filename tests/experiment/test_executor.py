@@ -323,6 +323,15 @@ def test_the_preload_pays_the_first_runs_first_use_costs():
     assert out.strip() == "(True, 0) (False, 1) 0 True"
 
 
+def test_the_preload_leaves_the_bag_writers_to_the_runs_that_write_bags():
+    # an MCAP run (the default) needs neither ROS bag writer: ~0.04 s of the server's import
+    script = ("import sys, avs_cli.experiment.worker_preload; "
+              "print(sorted(m for m in sys.modules if m.startswith(('rosbags.rosbag1', 'rosbags.rosbag2', "
+              "'avs_cli.logio.rosbag'))))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
 def test_processes_started_while_the_main_script_is_hidden_do_not_run_it(monkeypatch):
     import multiprocessing.spawn
     import types
