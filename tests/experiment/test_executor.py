@@ -310,7 +310,6 @@ def test_the_servers_exit_is_imported_by_the_server_only():
 
 def test_the_preload_pays_the_first_runs_first_use_costs():
     # in a fresh interpreter: importing the preload builds the log's type store and
-    # matplotlib's mathtext parser, which the first run would otherwise build
     # matplotlib's mathtext parser, which the first run would otherwise build; then it freezes
     # what it holds out of the garbage collector (a forked worker's collections skip it)
     script = ("import gc, matplotlib.mathtext as m, avs_cli.logio.convert as c; "
@@ -358,11 +357,10 @@ from pathlib import Path
 with open(sys.argv[1], "a") as marks:  # each process that runs this script leaves a line
     marks.write("ran\\n")
 if __name__ == "__main__":
-    from avs_cli.experiment.executor import LocalExecutor, side_by_side
-    with LocalExecutor(1) as executor:
-        assert list(executor.map([], Path(sys.argv[1]).parent / "runs")) == []
-        executor._workers.append(__import__("avs_cli.experiment.executor", fromlist=["_Worker"])._Worker(
-            executor._context, 1))
+    from avs_cli.experiment.executor import LocalExecutor, RunSpec, side_by_side
+    with LocalExecutor(1) as executor:  # a worker starts and takes a run (refused: not a scenario)
+        (outcome,) = executor.map([RunSpec("bad", {"name": "bad"}, "bad")], Path(sys.argv[1]).parent / "runs")
+        assert outcome.status == "failed", outcome
     side_by_side(os.getpid, [(), ()], processes=2)
 """
 
