@@ -1,6 +1,7 @@
 """Executor speed and memory: many short closed-loop runs through the one seam.
 
-    python benchmarks/executor_speed.py [--repeats 3] [--parts abcde] [--tiny-runs 200] [--fresh | --cli]
+    python benchmarks/executor_speed.py [--repeats 3] [--parts abcde] [--seconds S [S ...]] [--tiny-runs 200]
+                                        [--fresh | --cli]
 
 (a) 8 short runs (128x128, ``--seconds`` simulated each, figures on) through LocalExecutor
     with jobs=2 against jobs=1: wall time of the whole map, executor start included.
@@ -276,11 +277,41 @@ def paired(numerators: list[float], denominators: list[float]) -> str:
     return f"median {statistics.median(ratios):.2f}, {min(ratios):.2f}-{max(ratios):.2f}"
 
 
+def report_ab(ab: dict, seconds: float, against: Path | None) -> None:
+    """Print (a) and (b) of one run length: the medians, their ratios, and the tree in ``against``."""
+    w = ab["walls_s"]
+    print(f"\n8 runs of {seconds:g} s at 128x128"
+          + (f" (one run's work: median {ab['run_work_s_median']:.1f} s)" if "run_work_s_median" in ab else ""))
+    for name in ("local1", "local2", "dask2"):
+        if w[name]:
+            print(f"  {name}: {median_range(w[name])}; start {median_range(ab['starts_s'][name])}")
+    # the ratio of the medians, and the median of the ratios within each repeat (the
+    # variants of a repeat ran one after the other, so they saw much the same machine)
+    if w["local1"]:
+        print(f"  (a) jobs=2 / jobs=1: {statistics.median(w['local2']) / statistics.median(w['local1']):.2f}"
+              f" (within a repeat: {paired(w['local2'], w['local1'])})")
+    if w["dask2"]:
+        print(f"  (b) dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}"
+              f" (within a repeat: {paired(w['dask2'], w['local2'])})")
+    if against is not None:
+        for name in ("local1", "local2", "dask2"):
+            if w.get(f"against:{name}"):
+                print(f"  against {against}: {name}: {median_range(w[f'against:{name}'])}; "
+                      f"this tree / against: {paired(w[name], w[f'against:{name}'])}")
+        a = {name: w.get(f"against:{name}") for name in ("local1", "local2", "dask2")}
+        if a["local1"]:
+            print(f"  against: (a) jobs=2 / jobs=1: {paired(a['local2'], a['local1'])}")
+        if a["dask2"]:
+            print(f"  against: (b) dask(2) / local(2): {paired(a['dask2'], a['local2'])}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--parts", default="abc", help="which parts to run: a, b, c, d and/or e")
-    parser.add_argument("--seconds", type=float, default=12.0, help="simulated seconds of each run in (a) and (b)")
+    parser.add_argument("--seconds", type=float, nargs="+", default=[12.0],
+                        help="simulated seconds of each run in (a) and (b); several: (a) and (b) for each, "
+                             "to see the ratios approach their limits as the runs' work outgrows the start")
     parser.add_argument("--tiny-runs", type=int, default=200)
     parser.add_argument("--json", type=Path, help="write the figures here too")
     parser.add_argument("--fresh", action="store_true",
@@ -293,7 +324,7 @@ def main() -> None:
     parser.add_argument("--one", help=argparse.SUPPRESS)  # the child of --fresh: one map, figures as JSON
     args = parser.parse_args()
     if args.one:
-        wall, start, outcomes = timed_map(MAKERS[args.one], short_batch(args.seconds))
+        wall, start, outcomes = timed_map(MAKERS[args.one], short_batch(args.seconds[0]))
         print(json.dumps({"wall_s": wall, "start_s": start, "run_s": [o.wall_s for o in outcomes]}))
         return
     result: dict = {}
@@ -303,32 +334,12 @@ def main() -> None:
     if "a" in args.parts or "b" in args.parts:
         if args.against is not None and not args.cli:
             parser.error("--against needs --cli (or --parts e)")
-        result["ab"] = ab = part_ab(args.repeats, args.seconds, args.parts, args.fresh, args.cli,
-                                    None if args.against is None else args.against.resolve())
-        w = ab["walls_s"]
-        print(f"\n8 runs of {args.seconds:g} s at 128x128"
-              + (f" (one run's work: median {ab['run_work_s_median']:.1f} s)" if "run_work_s_median" in ab else ""))
-        for name in ("local1", "local2", "dask2"):
-            if w[name]:
-                print(f"  {name}: {median_range(w[name])}; start {median_range(ab['starts_s'][name])}")
-        # the ratio of the medians, and the median of the ratios within each repeat (the
-        # variants of a repeat ran one after the other, so they saw much the same machine)
-        if w["local1"]:
-            print(f"  (a) jobs=2 / jobs=1: {statistics.median(w['local2']) / statistics.median(w['local1']):.2f}"
-                  f" (within a repeat: {paired(w['local2'], w['local1'])})")
-        if w["dask2"]:
-            print(f"  (b) dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}"
-                  f" (within a repeat: {paired(w['dask2'], w['local2'])})")
-        if args.against is not None:
-            for name in ("local1", "local2", "dask2"):
-                if w.get(f"against:{name}"):
-                    print(f"  against {args.against}: {name}: {median_range(w[f'against:{name}'])}; "
-                          f"this tree / against: {paired(w[name], w[f'against:{name}'])}")
-            a = {name: w.get(f"against:{name}") for name in ("local1", "local2", "dask2")}
-            if a["local1"]:
-                print(f"  against: (a) jobs=2 / jobs=1: {paired(a['local2'], a['local1'])}")
-            if a["dask2"]:
-                print(f"  against: (b) dask(2) / local(2): {paired(a['dask2'], a['local2'])}")
+        result["ab"] = {}
+        for seconds in args.seconds:
+            ab = part_ab(args.repeats, seconds, args.parts, args.fresh, args.cli,
+                         None if args.against is None else args.against.resolve())
+            result["ab"][f"{seconds:g}"] = ab
+            report_ab(ab, seconds, args.against)
     if "c" in args.parts:
         result["c"] = part_c(args.tiny_runs)
     if "d" in args.parts:
