@@ -198,9 +198,16 @@ def consistency_losses(previous: np.ndarray, points: np.ndarray, held: np.ndarra
     """(P,) bool: held points that jumped (see the module docstring); ``previous``/``points`` (P, 2).
 
     Most ticks nothing jumps, and :func:`_surely_consistent` says so in a fraction of the exact
-    check's time; otherwise the exact check decides."""
+    check's time; otherwise the exact check decides (:func:`_jumps`)."""
+    jumped = _jumps(previous, points, held, limit_px)
+    return np.zeros(len(points), bool) if jumped is None else jumped
+
+
+def _jumps(previous: np.ndarray, points: np.ndarray, held: np.ndarray, limit_px: float) -> np.ndarray | None:
+    """:func:`consistency_losses`, or None when the quick check is sure nothing jumped (the
+    servo step's every tick, without an array to allocate and search)."""
     if _surely_consistent(previous, points, held, limit_px):
-        return np.zeros(len(points), bool)
+        return None
     return _consistency_losses_exact(previous, points, held, limit_px)
 
 
@@ -251,8 +258,8 @@ def track_checked(
     # most ticks nothing jumps and nothing is lost, and the state track made stays as it is
     changed = False
     if config.consistency_px > 0.0:
-        jumped = consistency_losses(previous, points, ~lost, config.consistency_px)
-        if jumped.any():
+        jumped = _jumps(previous, points, ~lost, config.consistency_px)
+        if jumped is not None and jumped.any():
             points[jumped] = previous[jumped]  # a lost template keeps its last position
             lost |= jumped
             status[jumped] = TRACK_LOST_JUMP

@@ -162,7 +162,7 @@ def stamp(inputs: Sequence[Path], root: Path, command: str, batches: Sequence[Pa
     carries the old code's fingerprint and shows as stale until the runs are made again."""
     names = tuple(sorted(Path(p).as_posix() for p in inputs))
     return Stamp(fingerprint([Path(n) for n in names], root, batch_code(batches)), command, names, __version__,
-                 tuple(environment().items()))
+                 _environment())
 
 
 def batch_code(batches: Sequence[Path]) -> str | None:

@@ -6,7 +6,8 @@ then starts with the first-use costs already paid, in one process for all worker
 of in every worker's first run (~0.35 s of it, measured 15 Dec: a local or Dask worker's first
 run took 2.0-2.25 s against 1.6-1.9 s for the runs after it):
 
-- the simulation, the servo pipeline, the log writers and matplotlib (``experiment.run``);
+- the simulation, the servo pipeline, the MCAP writer and matplotlib (``experiment.run``; the
+  ROS bag writers load with their format);
 - the log's type store (its ~25 definitions parsed);
 - matplotlib's font look-up and its mathtext parser (the figures' axis labels use both);
 - then everything it holds is frozen out of the garbage collector (``gc.freeze``): a forked
