@@ -45,10 +45,16 @@ from typing import Any
 
 import numpy as np
 
-from avs_cli.errors import AvsError, ScenarioError
-from avs_cli.experiment.executor import Executor, LocalExecutor, RunOutcome, RunSpec
+from avs_cli.errors import ScenarioError
+from avs_cli.experiment.executor import (
+    AffineSeries,
+    Executor,
+    LocalExecutor,
+    RunOutcome,
+    RunSpec,
+    side_by_side,
+)
 from avs_cli.experiment.metrics import FEATURES, phases
-from avs_cli.experiment.plots import command_overlay_figure, overlay_figure
 from avs_cli.experiment.reprocess import (
     DIVERGED_COMMAND,
     OPEN_LOOP,
@@ -61,7 +67,6 @@ from avs_cli.experiment.scenario import (
     load_raw,
     scenario_from_mapping,
 )
-from avs_cli.experiment.trace import Trace, trace_from_log
 from avs_cli.experiment.verdicts import (  # noqa: F401  (re-exported)
     OSCILLATION_REVERSALS,
     VERDICTS,
@@ -70,7 +75,6 @@ from avs_cli.experiment.verdicts import (  # noqa: F401  (re-exported)
     verdict,
 )
 from avs_cli.logio.safe_io import check_apart, create_run_folder, write_atomic
-from avs_cli.logio.sinks import log_path as format_log_path
 
 OPEN_LOOP_VERDICT = "open loop"
 _GRID_RE = re.compile(r"^\s*([^=]+?)\s*=(.*)$", re.DOTALL)
@@ -157,7 +161,7 @@ def run_specs(scenario_path: Path, gain_sets: Sequence[GainSet], base: Sequence[
     specs = []
     for i, (g, (mapping, source)) in enumerate(zip(gain_sets, _mappings(scenario_path, base, gain_sets))):
         scenario_from_mapping(mapping, source)
-        specs.append(RunSpec(_slug(i, g.label), mapping, source))
+        specs.append(RunSpec(_slug(i, g.label), mapping, source, series=True))
     return specs
 
 
@@ -174,7 +178,9 @@ class CompareRow:
     out_dir: Path | None
     summary: dict | None = None
     error: str | None = None
-    trace: Trace | None = field(default=None, repr=False)
+    #: closed loop: the run's affine features over time (the overlay) and its oscillation count
+    series: AffineSeries | None = field(default=None, repr=False)
+    oscillation_reversals: int | None = None
     offline: dict | None = None
 
 
@@ -194,9 +200,9 @@ def compare_closed_loop(
 ) -> list[CompareRow]:
     """Run every gain set closed loop on ``executor`` (default: a LocalExecutor of ``jobs``
     processes, at most one per gain set); write the outputs into a fresh ``out_dir`` (an
-    existing non-empty one only with ``force``, replaced when the comparison ends). The overlay
-    and the oscillation count are read back from each run's log, so only summaries cross
-    process boundaries."""
+    existing non-empty one only with ``force``, replaced when the comparison ends). Each run
+    judges itself and sends back its affine features over time (``RunSpec.series``), from
+    which the overlay is drawn: nothing is decoded again from the logs."""
     specs = run_specs(scenario_path, gain_sets, base)
     scenarios = [scenario_from_mapping(spec.scenario, spec.source) for spec in specs]
     with create_run_folder(out_dir, force=force) as folder:
@@ -215,26 +221,12 @@ def _compare_closed_loop(specs: Sequence[RunSpec], scenarios: Sequence[Scenario]
             if progress is not None:
                 progress(done, len(specs))
     rows = []
-    for g, spec, s in zip(gain_sets, specs, scenarios):
+    for g, spec in zip(gain_sets, specs):
         o = outcomes[spec.run_id]
-        run_dir = o.run_dir or out_dir / spec.run_id
-        rows.append(CompareRow(g.label, g.overrides, o.verdict, run_dir, o.summary, o.error,
-                               _logged_trace(o, run_dir, s)))
+        rows.append(CompareRow(g.label, g.overrides, o.verdict, o.run_dir or out_dir / spec.run_id, o.summary,
+                               o.error, o.series, o.oscillation_reversals))
     write_outputs(rows, scenarios[0], out_dir, open_loop=False)
     return rows
-
-
-def _logged_trace(outcome: RunOutcome, run_dir: Path, scenario: Scenario) -> Trace | None:
-    """The run's trace read back from its log (None when it left no readable log)."""
-    if outcome.status != "completed":
-        return None
-    log = format_log_path(scenario.log.format, run_dir)
-    if not log.exists():
-        return None
-    try:
-        return trace_from_log(log)
-    except AvsError:
-        return None
 
 
 def compare_offline(
@@ -274,8 +266,10 @@ def _compare_offline(log: Path, gain_sets: Sequence[GainSet], out_dir: Path,
             if n and finite else None,
         }
         rows.append(CompareRow(g.label, g.overrides, "diverged" if error else OPEN_LOOP_VERDICT, None,
-                               None, error, None, offline))
+                               None, error, offline=offline))
     write_outputs(rows, runs[0].scenario, out_dir, open_loop=True)
+    from avs_cli.experiment.plots import command_overlay_figure  # matplotlib: ~0.3 s to import
+
     command_overlay_figure(
         t_s, rec_cmd,
         {r.label: run.command_applied for r, run in zip(rows, runs) if len(run.command_applied)},
@@ -315,8 +309,8 @@ def row_record(row: CompareRow) -> dict:
                 for p in s.get("phases", [])
             ],
         })
-    if row.trace is not None and len(row.trace.t_s):
-        rec["oscillation_reversals"] = None  # filled by write_outputs (needs the scenario)
+    if row.oscillation_reversals is not None:
+        rec["oscillation_reversals"] = row.oscillation_reversals
     if row.offline is not None:
         rec["open_loop"] = row.offline
     return rec
@@ -387,12 +381,7 @@ def verdict_rules() -> str:
 
 
 def write_outputs(rows: Sequence[CompareRow], scenario: Scenario, out_dir: Path, open_loop: bool) -> None:
-    records = []
-    for row in rows:
-        rec = row_record(row)
-        if "oscillation_reversals" in rec:
-            rec["oscillation_reversals"] = oscillation(row.trace, scenario)
-        records.append(rec)
+    records = [row_record(row) for row in rows]
     doc = {
         "scenario": scenario.name,
         "mode": OPEN_LOOP if open_loop else "closed loop",
@@ -411,8 +400,18 @@ def write_outputs(rows: Sequence[CompareRow], scenario: Scenario, out_dir: Path,
     write_atomic(out_dir / "compare.csv", buffer.getvalue())
     write_atomic(out_dir / "compare.md", markdown(records, scenario, open_loop))
     if not open_loop:
-        overlay_figure({r.label: r.trace for r in rows if r.trace is not None}, scenario, out_dir / "overlay.png",
-                       title=f"{scenario.name}: affine features per gain set (closed loop)")
+        series = {r.label: r.series for r in rows if r.series is not None and len(r.series.t_s)}
+        # drawn in a process forked from the workers' server, which has matplotlib imported
+        # (this one need not import it: ~0.3 s)
+        side_by_side(draw_overlay, [(series, scenario, out_dir / "overlay.png",
+                                     f"{scenario.name}: affine features per gain set (closed loop)")])
+
+
+def draw_overlay(series: dict[str, AffineSeries], scenario: Scenario, path: Path, title: str) -> Path:
+    """overlay.png: every gain set's d_x, d_y, λ, φ on shared axes (``plots.overlay_figure``)."""
+    from avs_cli.experiment.plots import overlay_figure
+
+    return overlay_figure(series, scenario, path, title=title)
 
 
 def gain_sets_from(files: Sequence[Path], grids: Sequence[str]) -> list[GainSet]:

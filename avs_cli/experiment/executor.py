@@ -67,7 +67,7 @@ import time
 import uuid
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from multiprocessing import forkserver
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
@@ -111,6 +111,18 @@ class RunSpec:
     figures: bool = True  # write affine.png / points.png
     keep_log: bool = True  # False: write no log (big sweeps; the summary is made from the run's trace)
     timeout_s: float | None = None  # this run's own limit, instead of map()'s timeout_s
+    series: bool = False  # return the affine features over time with the outcome (avs compare's overlay)
+
+
+@dataclass(frozen=True)
+class AffineSeries:
+    """One run's affine features over time, as a figure of several runs draws them (``avs
+    compare``'s overlay): ``t_s`` (K,) [s since the first tick], ``affine`` (K, 4) the
+    features [d_x px, d_y px, λ, φ] of eq. (12), per tick. ~0.1 MB for the paper's 2545 ticks:
+    they come back with the outcome instead of being decoded again from the run's log."""
+
+    t_s: Any  # np.ndarray (K,)
+    affine: Any  # np.ndarray (K, 4)
 
 
 @dataclass(frozen=True)
@@ -124,7 +136,8 @@ class RunOutcome:
     (``diverged`` unless completed); ``error`` one line; ``wall_s`` the run's wall-clock
     seconds; ``run_dir`` the run's folder on the client (``out_root / run_id``);
     ``oscillation_reversals`` the most sign reversals beyond tolerance of any feature in any
-    phase (None unless completed with ticks), which ``compare.json`` reports.
+    phase (None unless completed with ticks), which ``compare.json`` reports; ``series`` the
+    run's affine features over time when its spec asked for them (``RunSpec.series``).
     """
 
     run_id: str
@@ -135,6 +148,7 @@ class RunOutcome:
     wall_s: float
     run_dir: Path | None
     oscillation_reversals: int | None = None
+    series: AffineSeries | None = field(default=None, repr=False, compare=False)
 
 
 def _one_line(error: BaseException) -> str:
@@ -157,11 +171,12 @@ def execute(spec: RunSpec, run_dir: Path) -> RunOutcome:
         result = run_scenario(scenario, run_dir, figures=spec.figures, log=spec.keep_log)
         judged = verdict(result.summary, result.trace, scenario, None)
         reversals = oscillation(result.trace, scenario) if len(result.trace.t_s) else None
+        series = AffineSeries(result.trace.t_s, result.trace.affine) if spec.series else None
     except Exception as error:  # noqa: BLE001 - a run that raises is a result, not a crash of the batch
         return RunOutcome(spec.run_id, "failed", None, FAILED_VERDICT, _one_line(error),
                           time.perf_counter() - start, run_dir)
     return RunOutcome(spec.run_id, "completed", result.summary, judged, None, time.perf_counter() - start,
-                      run_dir, reversals)
+                      run_dir, reversals, series)
 
 
 def _lost(spec: RunSpec, status: Status, error: str, wall_s: float, run_dir: Path | None) -> RunOutcome:

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import io
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Protocol
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -85,7 +88,15 @@ def warm_up() -> None:
     plt.close(fig)
 
 
-def _affine_axes(traces: dict[str, Trace], scenario: Scenario, title: str) -> plt.Figure:
+class AffineOverTime(Protocol):
+    """What a figure of the affine features reads of a run: a :class:`Trace`, or the
+    ``executor.AffineSeries`` an outcome brings back. t_s (K,) [s], affine (K, 4)."""
+
+    t_s: np.ndarray
+    affine: np.ndarray
+
+
+def _affine_axes(traces: Mapping[str, AffineOverTime], scenario: Scenario, title: str) -> plt.Figure:
     """d_x, d_y, λ, φ of one or more runs (label → trace), tolerance bands shaded grey."""
     angle = "deg" if scenario.units.angle == "deg" else "rad"
     labels = ("$d_x$ [px]", "$d_y$ [px]", r"$\lambda$", rf"$\phi$ [{angle}]")
@@ -115,7 +126,8 @@ def affine_figure(trace: Trace, scenario: Scenario, path: Path, title: str | Non
     return _save(_affine_axes({scenario.name: trace}, scenario, title), path, hspace=AFFINE_HSPACE)
 
 
-def overlay_figure(traces: dict[str, Trace], scenario: Scenario, path: Path, title: str | None = None) -> Path:
+def overlay_figure(traces: Mapping[str, AffineOverTime], scenario: Scenario, path: Path,
+                   title: str | None = None) -> Path:
     """d_x, d_y, λ, φ of several runs (label → trace) on shared axes (avs compare)."""
     return _save(_affine_axes(traces, scenario, title or f"{scenario.name}: affine features, all gain sets"), path,
                  hspace=AFFINE_HSPACE)

@@ -100,3 +100,29 @@ def test_an_offline_comparison_is_labelled_open_loop_everywhere(tiny_logs, tmp_p
     assert doc["gain_sets"][1]["open_loop"]["command_applied_vs_recorded"]["whole_run"]["peak"]["E2"] > 0.0
     assert "OPEN LOOP" in (tmp_path / "cmp" / "compare.md").read_text()
     assert (tmp_path / "cmp" / "overlay.png").stat().st_size > 0
+
+
+def test_planning_a_closed_loop_comparison_leaves_matplotlib_to_the_figure_process():
+    # the command's client plans while the workers' server imports the simulation: matplotlib
+    # in the client (~0.3 s) would delay the first run; the overlay is drawn where it is loaded
+    import subprocess
+    import sys
+
+    code = ("import sys; from avs_cli.experiment.compare import grid_gain_sets, run_specs, validate;"
+            f"from pathlib import Path; p = Path({str(PAPER)!r}); s = grid_gain_sets(['controller.K_a[0]=0.01,0.1']);"
+            f"validate(p, {TINY!r}, s); run_specs(p, s, {TINY!r});"
+            "print(sorted(m for m in sys.modules if m.startswith('matplotlib'))[:3])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert done.stdout.strip() == "[]", done.stdout
+
+
+def test_the_closed_loop_overlay_is_drawn_from_the_series_the_runs_sent_back(tmp_path):
+    from avs_cli.experiment.compare import compare_closed_loop
+
+    sets = [GainSet("slow", ("controller.K_a[0]=0.01",)), GainSet("paper", ())]
+    rows = compare_closed_loop(PAPER, sets, tmp_path / "cmp", base=TINY, jobs=2)
+    doc = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    for row, rec in zip(rows, doc["gain_sets"]):
+        assert row.series is not None and row.series.affine.shape == (len(row.series.t_s), 4)
+        assert rec["oscillation_reversals"] == row.oscillation_reversals is not None
+    assert (tmp_path / "cmp" / "overlay.png").stat().st_size > 0

@@ -9,6 +9,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from testkit import PAPER
 
@@ -65,6 +66,18 @@ def test_execute_runs_a_spec_into_its_folder_and_judges_it(tmp_path):
     assert outcome.verdict in VERDICTS and outcome.oscillation_reversals is not None
     assert {"log.mcap", "scenario.yaml", "affine.png", "points.png"} <= {p.name for p in (tmp_path / "one").iterdir()}
     assert outcome.run_dir == tmp_path / "one" and outcome.wall_s > 0
+
+
+def test_a_spec_that_asks_for_its_series_gets_the_affine_features_its_log_holds(tmp_path):
+    from avs_cli.experiment.trace import trace_from_log
+
+    outcome = execute(small_spec("one", series=True), tmp_path / "one")
+    logged = trace_from_log(tmp_path / "one" / "log.mcap")
+    assert outcome.series is not None and outcome.series.affine.shape == (len(logged.t_s), 4)
+    # the very numbers avs compare decoded from each log before (its overlay and reversals)
+    np.testing.assert_array_equal(outcome.series.t_s, logged.t_s)
+    np.testing.assert_array_equal(outcome.series.affine, logged.affine)
+    assert execute(small_spec("two"), tmp_path / "two").series is None  # not asked: nothing extra crosses
 
 
 def test_a_run_that_raises_in_a_worker_is_returned_as_its_error_in_one_line(tmp_path):
