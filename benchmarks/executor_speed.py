@@ -1,7 +1,7 @@
 """Executor speed and memory: many short closed-loop runs through the one seam.
 
-    python benchmarks/executor_speed.py [--repeats 3] [--parts abcde] [--seconds S [S ...]] [--tiny-runs 200]
-                                        [--fresh | --cli]
+    python benchmarks/executor_speed.py [--repeats 3] [--parts abcdef] [--seconds S [S ...]] [--tiny-runs 200]
+                                        [--gain-sets 8] [--fresh | --cli] [--against DIR]
 
 (a) 8 short runs (128x128, ``--seconds`` simulated each, figures on) through LocalExecutor
     with jobs=2 against jobs=1: wall time of the whole map, executor start included.
@@ -15,6 +15,10 @@
 (e) ``avs batch`` of one short run with its output read through pipes (as CI reads it): the
     seconds to the command's exit and to the pipes' end (the workers' server holds them too);
     with ``--against DIR`` alternated with that tree's code.
+(f) ``avs compare`` of the paper scenario (512x512, 84 s simulated, its log and figures) over
+    ``--gain-sets`` values of K_a[0], and ``avs batch`` of a sweep file of the same runs,
+    ``--jobs 2`` against ``--jobs 1``, each a whole command timed as its user waits (issue 9's
+    closed-loop row); with ``--against DIR`` alternated with that tree's code.
 
 With ``--cli`` each map of (a) and (b) is a whole ``avs batch`` command over a sweep file of
 the same 8 runs, timed from outside as a user waits for it: the interpreter's start, the plan,
@@ -271,6 +275,55 @@ def part_e(repeats: int, against: Path | None) -> dict:
     return {name: [list(p) for p in pairs] for name, pairs in rows.items()}
 
 
+def paper_command(kind: str, jobs: int, gain_sets: int, tree: Path | None) -> float:
+    """One ``avs compare`` (``kind`` "compare") or ``avs batch`` of a sweep file ("batch") of
+    the paper scenario over ``gain_sets`` values of K_a[0], ``-j jobs``: the wall seconds to
+    its exit."""
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
+    values = [round(0.01 + 0.01 * i, 6) for i in range(gain_sets)]
+    avs = str(Path(sys.executable).parent / "avs")
+    with tempfile.TemporaryDirectory(prefix="avs-bench-") as tmp:
+        out = str(Path(tmp) / "out")
+        if kind == "compare":
+            command = [avs, "compare", str(PAPER), "--grid", f"controller.K_a[0]={','.join(map(str, values))}"]
+        else:
+            sweep = Path(tmp) / "paper.yaml"
+            sweep.write_text(f"sweep: paper\nbase: {PAPER}\ngrid:\n  controller.K_a[0]: {values}\n")
+            command = [avs, "batch", str(sweep)]
+        t0 = time.perf_counter()
+        code = subprocess.run([*command, "-j", str(jobs), "-q", "-o", out], env=env).returncode
+        wall = time.perf_counter() - t0
+        if code not in (0, 1):  # 1: a run broke one of the paper's expectations (its gains differ)
+            raise SystemExit(f"avs {kind} exited {code}")
+        return wall
+
+
+def part_f(repeats: int, gain_sets: int, against: Path | None) -> dict:
+    """(f) :func:`paper_command` of both kinds with ``-j 1`` and ``-j 2``, ``repeats`` times,
+    interleaved (and with ``against``'s tree)."""
+    trees = {"this tree": None} if against is None else {"this tree": None, "against": against}
+    variants = [(kind, name, jobs) for kind in ("compare", "batch") for name in trees for jobs in (1, 2)]
+    walls: dict[tuple[str, str, int], list[float]] = {v: [] for v in variants}
+    for r in range(repeats):
+        for kind, name, jobs in variants:
+            walls[kind, name, jobs].append(paper_command(kind, jobs, gain_sets, trees[name]))
+            print(f"repeat {r + 1}: {name}: {kind} -j {jobs}: {walls[kind, name, jobs][-1]:.1f} s", flush=True)
+    print(f"\n(f) the paper scenario over {gain_sets} gain sets, whole commands, {repeats} repeats")
+    for kind in ("compare", "batch"):
+        for name in trees:
+            one, two = walls[kind, name, 1], walls[kind, name, 2]
+            print(f"  avs {kind}, {name}: -j 1 {median_range(one)}, -j 2 {median_range(two)}; jobs=2 / jobs=1: "
+                  f"{statistics.median(two) / statistics.median(one):.2f} (within a repeat: {paired(two, one)}); "
+                  f"speed-up {statistics.median(one) / statistics.median(two):.2f}x")
+        if against is not None:
+            for jobs in (1, 2):
+                print(f"  avs {kind} -j {jobs}: this tree / against: "
+                      f"{paired(walls[kind, 'this tree', jobs], walls[kind, 'against', jobs])}")
+    return {f"{kind} {name} -j {jobs}": w for (kind, name, jobs), w in walls.items()}
+
+
 def paired(numerators: list[float], denominators: list[float]) -> str:
     """The median of the per-repeat ratios, and their range."""
     ratios = [n / d for n, d in zip(numerators, denominators, strict=True)]
@@ -308,18 +361,19 @@ def report_ab(ab: dict, seconds: float, against: Path | None) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--parts", default="abc", help="which parts to run: a, b, c, d and/or e")
+    parser.add_argument("--parts", default="abc", help="which parts to run: a, b, c, d, e and/or f")
     parser.add_argument("--seconds", type=float, nargs="+", default=[12.0],
                         help="simulated seconds of each run in (a) and (b); several: (a) and (b) for each, "
                              "to see the ratios approach their limits as the runs' work outgrows the start")
     parser.add_argument("--tiny-runs", type=int, default=200)
+    parser.add_argument("--gain-sets", type=int, default=8, help="(f): gain sets of the compared paper runs")
     parser.add_argument("--json", type=Path, help="write the figures here too")
     parser.add_argument("--fresh", action="store_true",
                         help="(a) and (b): each map in a new interpreter, as separate avs batch commands run")
     parser.add_argument("--cli", action="store_true",
                         help="(a) and (b): each map a whole avs batch command, timed from outside")
     parser.add_argument("--against", type=Path,
-                        help="with --cli or --parts e: a folder holding another avs_cli (e.g. git archive REV "
+                        help="with --cli or --parts e or f: a folder holding another avs_cli (e.g. git archive REV "
                              "avs_cli | tar -x -C DIR), each command run with it too, interleaved")
     parser.add_argument("--one", help=argparse.SUPPRESS)  # the child of --fresh: one map, figures as JSON
     args = parser.parse_args()
@@ -350,6 +404,8 @@ def main() -> None:
               f"dask(2) / local(2): {statistics.median(w['dask2']) / statistics.median(w['local2']):.2f}")
     if "e" in args.parts:
         result["e"] = part_e(args.repeats, None if args.against is None else args.against.resolve())
+    if "f" in args.parts:
+        result["f"] = part_f(args.repeats, args.gain_sets, None if args.against is None else args.against.resolve())
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
 
