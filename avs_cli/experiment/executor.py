@@ -32,10 +32,15 @@ Two implementations:
   as bytes with the outcome; the client unpacks it into a temporary folder beside
   ``out_root/run_id`` and renames it into place, so a run folder appears whole or not at all.
   The bytes of one run cross the network once; at most one result per worker thread is in
-  flight, so the client holds a few run folders at a time, never the batch. Where workers and
-  client do share storage (an NFS or Lustre mount on a cluster), packing can be skipped by
-  running :func:`execute` on the workers with ``run_dir`` on that mount; this module does not
-  do it yet, because it cannot check from the client that a path means the same on a worker.
+  flight, so the client holds a few run folders at a time, never the batch. A LocalCluster's
+  workers are on the client's machine, so they share its file system by construction: there
+  a worker runs straight into a hidden folder beside ``out_root/run_id``
+  (``.<run id>.dask-<random>``, :func:`run_beside`) and the client renames it into place,
+  nothing packed, sent or unpacked (~0.9 MB per short run, ~8 MB per paper run); a folder
+  whose run the client gave up (a timeout, Ctrl-C) is removed when the cluster has stopped.
+  Where the workers of a cluster elsewhere share storage with the client (an NFS or Lustre
+  mount), packing could be skipped the same way; it is not, because the client cannot check
+  that a path means the same on a worker.
   A run past ``timeout_s`` has its future cancelled and is reported ``timeout``: Dask cannot
   stop a task that is running, so the worker's task may go on until it ends (its result is
   then discarded), holding that worker's thread meanwhile (a run queued behind it on that
@@ -535,6 +540,28 @@ def run_packed(spec: RunSpec) -> tuple[RunOutcome, bytes]:
         return replace(outcome, run_dir=None), _pack(Path(tmp) / spec.run_id)
 
 
+def run_beside(spec: RunSpec, part_dir: str) -> tuple[RunOutcome, bytes]:
+    """The Dask task on a LocalCluster, whose workers share the client's file system:
+    :func:`execute` straight into ``part_dir`` (a hidden folder beside the run's own, which
+    the client renames into place: :func:`_move_into_place`); no bytes come back. A task run
+    again after its worker died starts from an empty folder (that worker is gone)."""
+    shutil.rmtree(part_dir, ignore_errors=True)
+    outcome = execute(spec, Path(part_dir))
+    return replace(outcome, run_dir=None), b""
+
+
+def _move_into_place(part: Path, run_dir: Path) -> None:
+    """Rename the folder ``part`` to ``run_dir`` (replacing an earlier folder of that name;
+    an empty folder where the run left none, as an empty pack unpacks)."""
+    if not part.exists():
+        part.mkdir(parents=True)
+    if run_dir.exists():
+        old = run_dir.with_name(f".{run_dir.name}.old-{uuid.uuid4().hex[:8]}")
+        run_dir.rename(old)
+        shutil.rmtree(old)
+    part.rename(run_dir)
+
+
 def _import_distributed() -> Any:
     try:
         import distributed
@@ -554,6 +581,8 @@ class DaskExecutor:
         self.n_workers = n_workers
         self._cluster: Any = None
         self._client: Any = None
+        #: the hidden folders our LocalCluster's runs write into, until renamed into place
+        self._parts: set[Path] = set()
 
     def __enter__(self) -> Self:
         self.start()
@@ -611,14 +640,18 @@ class DaskExecutor:
         if cluster is not None:
             with contextlib.suppress(Exception):
                 cluster.close()
+        # the folders of runs given up (a timeout, Ctrl-C): their tasks have stopped with the cluster
+        for part in self._parts:
+            shutil.rmtree(part, ignore_errors=True)
+        self._parts.clear()
 
     def _slots(self) -> int:
         return max(1, sum(self._client.nthreads().values()))
 
     def map(self, specs: Sequence[RunSpec], out_root: Path, *, timeout_s: float | None = None,
             on_start: Callable[[str], None] | None = None) -> Iterator[RunOutcome]:
-        """Run every spec on the cluster; yield outcomes as runs end, their folders unpacked
-        into ``out_root``."""
+        """Run every spec on the cluster; yield outcomes as runs end, their folders in
+        ``out_root`` (unpacked, or renamed into place on a LocalCluster)."""
         check_specs(specs)
         self.start()
         return self._map(list(specs), Path(out_root), timeout_s, on_start)
@@ -631,6 +664,7 @@ class DaskExecutor:
         out_root.mkdir(parents=True, exist_ok=True)
         pending = deque(specs)
         inflight: dict[Any, tuple[RunSpec, float]] = {}
+        parts: dict[Any, Path] = {}  # our LocalCluster's: each future's folder beside its run's
         finished = False
 
         def submit() -> list[str]:
@@ -639,8 +673,14 @@ class DaskExecutor:
             started = []
             while pending and len(inflight) < slots:
                 spec = pending.popleft()
-                future = self._client.submit(run_packed, spec, key=f"avs-run-{spec.run_id}-{uuid.uuid4().hex}",
-                                             pure=False)
+                key = f"avs-run-{spec.run_id}-{uuid.uuid4().hex}"
+                if self._cluster is not None:
+                    part = out_root / f".{spec.run_id}.dask-{uuid.uuid4().hex[:12]}"
+                    self._parts.add(part)
+                    future = self._client.submit(run_beside, spec, str(part), key=key, pure=False)
+                    parts[future] = part
+                else:
+                    future = self._client.submit(run_packed, spec, key=key, pure=False)
                 inflight[future] = (spec, time.perf_counter())
                 started.append(spec.run_id)
             return started
@@ -667,7 +707,7 @@ class DaskExecutor:
                 # started after the finished ones are kept (a Ctrl-C there loses nothing)
                 started_now = submit()
                 for future, spec, started in finished_now:
-                    yield self._collect(future, spec, out_root / spec.run_id, started)
+                    yield self._collect(future, spec, out_root / spec.run_id, started, parts.pop(future, None))
                 report(started_now)
                 for future in list(inflight):
                     spec, started = inflight[future]
@@ -684,14 +724,19 @@ class DaskExecutor:
                 if self._cluster is not None:  # our own processes: kill them now rather than let them run on
                     self.close()
 
-    @staticmethod
-    def _collect(future: Any, spec: RunSpec, run_dir: Path, started: float) -> RunOutcome:
+    def _collect(self, future: Any, spec: RunSpec, run_dir: Path, started: float, part: Path | None) -> RunOutcome:
+        """The finished run's outcome, its folder put in place (``part``: the folder it ran
+        into beside ``run_dir``, on a LocalCluster; else its bytes unpacked)."""
         try:
             outcome, data = future.result()
         except Exception as error:  # noqa: BLE001 - a worker that died (KilledWorker) or a lost task
             return _lost(spec, "crashed", f"the Dask task failed ({_one_line(error)})",
                          time.perf_counter() - started, None)
-        unpack_into(data, run_dir)
+        if part is None:
+            unpack_into(data, run_dir)
+        else:
+            _move_into_place(part, run_dir)
+            self._parts.discard(part)
         return replace(outcome, run_dir=run_dir)
 
 

@@ -1,5 +1,6 @@
-"""The executor seam on Dask: a real LocalCluster of two worker processes, run folders shipped
-back as bytes, the same outcomes as the local processes."""
+"""The executor seam on Dask: a real LocalCluster of two worker processes (run folders written
+beside their place and renamed into it; joined by its address, shipped back as bytes), the
+same outcomes as the local processes."""
 
 import dataclasses
 import json
@@ -170,3 +171,41 @@ def test_local_cluster_workers_run_opencv_on_their_share_of_the_cores(cluster):
 
     threads = cluster._client.run(cv2.getNumThreads)
     assert sorted(threads.values()) == [threads_per_worker(2)] * 2
+
+
+def test_a_joined_cluster_ships_the_folders_and_gives_what_our_local_cluster_writes_in_place(cluster, tmp_path):
+    # joined by its address, the same cluster is one whose workers may not share our files:
+    # runs come back packed; on our own LocalCluster they are written beside their folders
+    specs = [small_spec(f"K_a0={g}", 1.0, f"controller.K_a[0]={g}") for g in (0.03, 0.3)]
+    with DaskExecutor(cluster._client.scheduler.address) as joined:
+        shipped = {o.run_id: o for o in joined.map(specs, tmp_path / "shipped")}
+    beside = {o.run_id: o for o in cluster.map(specs, tmp_path / "beside")}
+    for run_id, outcome in shipped.items():
+        assert comparable(beside[run_id]) == comparable(outcome) and outcome.status == "completed"
+        for name in RUN_FILES - {"affine.png", "points.png"}:
+            here, there = (tmp_path / root / run_id / name for root in ("beside", "shipped"))
+            assert here.read_bytes() == there.read_bytes()
+    for root in ("shipped", "beside"):
+        assert sorted(p.name for p in (tmp_path / root).iterdir()) == sorted(shipped)  # nothing hidden left
+
+
+def test_a_run_given_up_leaves_no_folder_once_its_local_cluster_has_stopped(tmp_path):
+    with DaskExecutor(n_workers=1) as ex:
+        [outcome] = ex.map([small_spec("endless", 600.0, timeout_s=1.5)], tmp_path)
+        assert outcome.status == "timeout"
+        assert [p.name.split(".dask-")[0] for p in tmp_path.iterdir()] == [".endless"]  # its task runs on
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_run_written_beside_replaces_an_earlier_folder_of_its_id_whole(tmp_path):
+    from avs_cli.experiment.executor import _move_into_place, run_beside
+
+    old = tmp_path / "one"
+    old.mkdir()
+    (old / "stale.txt").write_text("from an earlier batch")
+    part = tmp_path / ".one.dask-x"
+    outcome, data = run_beside(small_spec("one", 0.5, figures=False), str(part))
+    assert data == b"" and outcome.status == "completed" and (part / "summary.json").is_file()
+    _move_into_place(part, old)
+    assert sorted(p.name for p in old.iterdir()) == ["log.mcap", "scenario.yaml", "summary.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["one"]
