@@ -17,8 +17,9 @@
     with ``--against DIR`` alternated with that tree's code.
 (f) ``avs compare`` of the paper scenario (512x512, 84 s simulated, its log and figures) over
     ``--gain-sets`` values of K_a[0], and ``avs batch`` of a sweep file of the same runs,
-    ``--jobs 2`` against ``--jobs 1``, each a whole command timed as its user waits (issue 9's
-    closed-loop row); with ``--against DIR`` alternated with that tree's code.
+    ``--jobs 2`` against ``--jobs 1`` (and the batch on a Dask LocalCluster of 2 against local
+    workers), each a whole command timed as its user waits (issue 9's closed-loop row); with
+    ``--against DIR`` alternated with that tree's code.
 
 With ``--cli`` each map of (a) and (b) is a whole ``avs batch`` command over a sweep file of
 the same 8 runs, timed from outside as a user waits for it: the interpreter's start, the plan,
@@ -276,9 +277,9 @@ def part_e(repeats: int, against: Path | None) -> dict:
 
 
 def paper_command(kind: str, jobs: int, gain_sets: int, tree: Path | None) -> float:
-    """One ``avs compare`` (``kind`` "compare") or ``avs batch`` of a sweep file ("batch") of
-    the paper scenario over ``gain_sets`` values of K_a[0], ``-j jobs``: the wall seconds to
-    its exit."""
+    """One ``avs compare`` (``kind`` "compare") or ``avs batch`` of a sweep file ("batch", or
+    "batch-dask" on a LocalCluster) of the paper scenario over ``gain_sets`` values of K_a[0],
+    ``-j jobs``: the wall seconds to its exit."""
     env = dict(os.environ)
     if tree is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
@@ -291,7 +292,7 @@ def paper_command(kind: str, jobs: int, gain_sets: int, tree: Path | None) -> fl
         else:
             sweep = Path(tmp) / "paper.yaml"
             sweep.write_text(f"sweep: paper\nbase: {PAPER}\ngrid:\n  controller.K_a[0]: {values}\n")
-            command = [avs, "batch", str(sweep)]
+            command = [avs, "batch", str(sweep), *(["--executor", "dask"] if kind == "batch-dask" else [])]
         t0 = time.perf_counter()
         code = subprocess.run([*command, "-j", str(jobs), "-q", "-o", out], env=env).returncode
         wall = time.perf_counter() - t0
@@ -305,6 +306,7 @@ def part_f(repeats: int, gain_sets: int, against: Path | None) -> dict:
     interleaved (and with ``against``'s tree)."""
     trees = {"this tree": None} if against is None else {"this tree": None, "against": against}
     variants = [(kind, name, jobs) for kind in ("compare", "batch") for name in trees for jobs in (1, 2)]
+    variants += [("batch-dask", name, 2) for name in trees]
     walls: dict[tuple[str, str, int], list[float]] = {v: [] for v in variants}
     for r in range(repeats):
         for kind, name, jobs in variants:
@@ -321,6 +323,10 @@ def part_f(repeats: int, gain_sets: int, against: Path | None) -> dict:
             for jobs in (1, 2):
                 print(f"  avs {kind} -j {jobs}: this tree / against: "
                       f"{paired(walls[kind, 'this tree', jobs], walls[kind, 'against', jobs])}")
+    for name in trees:
+        dask, local = walls["batch-dask", name, 2], walls["batch", name, 2]
+        print(f"  avs batch --executor dask -j 2, {name}: {median_range(dask)}; dask / local: "
+              f"{statistics.median(dask) / statistics.median(local):.2f} (within a repeat: {paired(dask, local)})")
     return {f"{kind} {name} -j {jobs}": w for (kind, name, jobs), w in walls.items()}
 
 
