@@ -209,3 +209,32 @@ def test_a_run_written_beside_replaces_an_earlier_folder_of_its_id_whole(tmp_pat
     _move_into_place(part, old)
     assert sorted(p.name for p in old.iterdir()) == ["log.mcap", "scenario.yaml", "summary.json"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["one"]
+
+
+def test_a_run_whose_worker_dies_midway_runs_again_from_an_empty_folder_and_arrives_whole(tmp_path):
+    with DaskExecutor(n_workers=2) as ex:  # the scheduler's default: a task whose worker died runs again
+        stop = threading.Event()
+        killed: list[int] = []
+
+        def kill_midway() -> None:
+            while not stop.is_set():  # once the run has written into its folder beside
+                if any(any(p.rglob("*")) for p in tmp_path.glob(".victim.dask-*")):
+                    for address, keys in ex._client.processing().items():
+                        if any("avs-run-victim-" in str(k) for k in keys):
+                            killed.append(ex._client.run(os.getpid, workers=[address])[address])
+                            os.kill(killed[-1], signal.SIGKILL)
+                            return
+                time.sleep(0.01)
+
+        killer = threading.Thread(target=kill_midway, daemon=True)
+        killer.start()
+        try:
+            [outcome] = ex.map([small_spec("victim", 20.0)], tmp_path)
+        finally:
+            stop.set()
+        killer.join(5.0)
+    assert len(killed) == 1, "the run ended before its worker could be killed midway"
+    assert outcome.status == "completed", outcome
+    assert {p.name for p in (tmp_path / "victim").iterdir()} == RUN_FILES
+    assert json.loads((tmp_path / "victim" / "summary.json").read_text()) == outcome.summary
+    assert [p.name for p in tmp_path.iterdir()] == ["victim"]
