@@ -509,6 +509,18 @@ def _pack(folder: Path) -> bytes:
     return buffer.getvalue()
 
 
+def _move_into_place(part: Path, run_dir: Path) -> None:
+    """Rename the folder ``part`` to ``run_dir`` (replacing an earlier folder of that name;
+    an empty folder where the run left none, as an empty pack unpacks)."""
+    if not part.exists():
+        part.mkdir(parents=True)
+    if run_dir.exists():
+        old = run_dir.with_name(f".{run_dir.name}.old-{uuid.uuid4().hex[:8]}")
+        run_dir.rename(old)
+        shutil.rmtree(old)
+    part.rename(run_dir)
+
+
 def unpack_into(data: bytes, run_dir: Path) -> None:
     """Write a packed run folder to ``run_dir`` atomically: unpack into a temporary folder
     beside it, then rename it into place (replacing an earlier folder of that name)."""
@@ -523,11 +535,7 @@ def unpack_into(data: bytes, run_dir: Path) -> None:
                 tar.extractall(part, filter="data")
             else:  # Python < 3.11.4 has no extraction filters
                 tar.extractall(part)  # the tar was made by our own worker
-        if run_dir.exists():
-            old = run_dir.with_name(f".{run_dir.name}.old-{uuid.uuid4().hex[:8]}")
-            run_dir.rename(old)
-            shutil.rmtree(old)
-        part.rename(run_dir)
+        _move_into_place(part, run_dir)
     except BaseException:
         shutil.rmtree(part, ignore_errors=True)
         raise
@@ -548,18 +556,6 @@ def run_beside(spec: RunSpec, part_dir: str) -> tuple[RunOutcome, bytes]:
     shutil.rmtree(part_dir, ignore_errors=True)
     outcome = execute(spec, Path(part_dir))
     return replace(outcome, run_dir=None), b""
-
-
-def _move_into_place(part: Path, run_dir: Path) -> None:
-    """Rename the folder ``part`` to ``run_dir`` (replacing an earlier folder of that name;
-    an empty folder where the run left none, as an empty pack unpacks)."""
-    if not part.exists():
-        part.mkdir(parents=True)
-    if run_dir.exists():
-        old = run_dir.with_name(f".{run_dir.name}.old-{uuid.uuid4().hex[:8]}")
-        run_dir.rename(old)
-        shutil.rmtree(old)
-    part.rename(run_dir)
 
 
 def _import_distributed() -> Any:
