@@ -158,11 +158,14 @@ def validate(scenario_path: Path, base: Sequence[str], gain_sets: Sequence[GainS
 def run_specs(scenario_path: Path, gain_sets: Sequence[GainSet], base: Sequence[str] = ()) -> list[RunSpec]:
     """One executor run spec per gain set, every one validated before any run starts; the run
     folder of set i is ``NN-<label>``."""
-    specs = []
-    for i, (g, (mapping, source)) in enumerate(zip(gain_sets, _mappings(scenario_path, base, gain_sets))):
-        scenario_from_mapping(mapping, source)
-        specs.append(RunSpec(_slug(i, g.label), mapping, source, series=True))
-    return specs
+    return [spec for spec, _ in _planned(scenario_path, gain_sets, base)]
+
+
+def _planned(scenario_path: Path, gain_sets: Sequence[GainSet],
+             base: Sequence[str]) -> list[tuple[RunSpec, Scenario]]:
+    """:func:`run_specs`, each with the scenario its validation made."""
+    return [(RunSpec(_slug(i, g.label), mapping, source, series=True), scenario_from_mapping(mapping, source))
+            for i, (g, (mapping, source)) in enumerate(zip(gain_sets, _mappings(scenario_path, base, gain_sets)))]
 
 
 # ---- closed-loop runs, through the executor ----------------------------------------------
@@ -203,8 +206,8 @@ def compare_closed_loop(
     existing non-empty one only with ``force``, replaced when the comparison ends). Each run
     judges itself and sends back its affine features over time (``RunSpec.series``), from
     which the overlay is drawn: nothing is decoded again from the logs."""
-    specs = run_specs(scenario_path, gain_sets, base)
-    scenarios = [scenario_from_mapping(spec.scenario, spec.source) for spec in specs]
+    planned = _planned(scenario_path, gain_sets, base)
+    specs, scenarios = [spec for spec, _ in planned], [scenario for _, scenario in planned]
     with create_run_folder(out_dir, force=force) as folder:
         return _compare_closed_loop(specs, scenarios, gain_sets, folder.work, jobs, progress, executor)
 

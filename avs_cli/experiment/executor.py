@@ -76,9 +76,12 @@ from dataclasses import dataclass, field, replace
 from multiprocessing import forkserver
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
-from typing import Any, Literal, Protocol, Self
+from typing import TYPE_CHECKING, Any, Literal, Protocol, Self
 
 from avs_cli.errors import AvsError, ExecutorError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 Status = Literal["completed", "failed", "timeout", "crashed"]
 ExecutorKind = Literal["local", "dask"]
@@ -126,8 +129,8 @@ class AffineSeries:
     features [d_x px, d_y px, λ, φ] of eq. (12), per tick. ~0.1 MB for the paper's 2545 ticks:
     they come back with the outcome instead of being decoded again from the run's log."""
 
-    t_s: Any  # np.ndarray (K,)
-    affine: Any  # np.ndarray (K, 4)
+    t_s: np.ndarray
+    affine: np.ndarray
 
 
 @dataclass(frozen=True)
