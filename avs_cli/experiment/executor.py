@@ -37,7 +37,9 @@ Two implementations:
   a worker runs straight into a hidden folder beside ``out_root/run_id``
   (``.<run id>.dask-<random>``, :func:`run_beside`) and the client renames it into place,
   nothing packed, sent or unpacked (~0.9 MB per short run, ~8 MB per paper run); a folder
-  whose run the client gave up (a timeout, Ctrl-C) is removed when the cluster has stopped.
+  whose run the client gave up (a timeout, Ctrl-C) is removed when the cluster has stopped,
+  and one a killed client left behind when a run of its id runs again (``--resume``), as a
+  run's own earlier folder is (:func:`clear_leftovers`).
   Where the workers of a cluster elsewhere share storage with the client (an NFS or Lustre
   mount), packing could be skipped the same way; it is not, because the client cannot check
   that a path means the same on a worker.
@@ -71,7 +73,7 @@ import tempfile
 import time
 import uuid
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from multiprocessing import forkserver
 from multiprocessing.connection import Connection, wait
@@ -425,6 +427,7 @@ class LocalExecutor:
         if not specs:
             return
         out_root.mkdir(parents=True, exist_ok=True)
+        clear_leftovers(out_root, (s.run_id for s in specs))
         pending = deque(specs)
         self._generation += 1
         generation = self._generation
@@ -510,6 +513,37 @@ def _pack(folder: Path) -> bytes:
         if folder.exists():
             tar.add(folder, arcname=".")
     return buffer.getvalue()
+
+
+#: a hidden folder a run passes through beside its own, ``.<run id>.<kind>-<random>``: written
+#: by a LocalCluster's worker (``dask``, :func:`run_beside`), unpacked from a shipped run
+#: (``part``, :func:`unpack_into`), an earlier folder on its way out (``old``)
+_PASSING_RE = re.compile(r"^\.(?P<run_id>.+)\.(?:dask|part|old)-[a-z0-9_]+$")
+
+
+def clear_leftovers(out_root: Path, run_ids: Iterable[str], keep: Iterable[Path] = ()) -> list[Path]:
+    """Remove the hidden folders in ``out_root`` that runs of ``run_ids`` passed through and a
+    killed client left behind (a Dask run's partial folder, a half-unpacked one), as a run's
+    own earlier folder is removed before it runs again; the removed paths. Left alone: a folder
+    a live process still writes (an orphaned task holds its lock: the next run of that id
+    removes it), the folders in ``keep`` (this client's own, in flight) and everything else."""
+    from avs_cli.logio.safe_io import is_held  # not on the workers' early start
+
+    wanted, kept = set(run_ids), set(keep)
+    try:
+        names = os.listdir(out_root)
+    except FileNotFoundError:
+        return []
+    removed = []
+    for name in sorted(names):
+        found = _PASSING_RE.match(name)
+        path = out_root / name
+        if (found is None or found["run_id"] not in wanted or path in kept or path.is_symlink()
+                or not path.is_dir() or is_held(path)):
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
 
 
 def _move_into_place(part: Path, run_dir: Path) -> None:
@@ -661,6 +695,7 @@ class DaskExecutor:
         if not specs:
             return
         out_root.mkdir(parents=True, exist_ok=True)
+        clear_leftovers(out_root, (s.run_id for s in specs), keep=self._parts)
         pending = deque(specs)
         inflight: dict[Any, tuple[RunSpec, float]] = {}
         parts: dict[Any, Path] = {}  # our LocalCluster's: each future's folder beside its run's

@@ -219,18 +219,32 @@ def _busy_message(folder: Path, fd: int) -> str:
     return f"{folder} is being written by another avs process{owner}; choose another --out"
 
 
-def _refuse_if_busy(folder: Path) -> None:
-    """FolderBusy if a live process holds the lock file of ``folder`` (a stale one is fine)."""
+def _busy_holder(folder: Path) -> str | None:
+    """The busy message if a live process holds the lock file of ``folder``, else None (no
+    lock file, or a stale one that no process holds)."""
     try:
         fd = os.open(folder / LOCK_NAME, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
     except OSError:
-        return
+        return None
     try:
         fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
     except BlockingIOError:
-        raise FolderBusy(_busy_message(folder, fd)) from None
+        return _busy_message(folder, fd)
     finally:
         os.close(fd)
+    return None
+
+
+def is_held(folder: Path) -> bool:
+    """Whether a live process is writing ``folder`` now (holds its lock file)."""
+    return _busy_holder(folder) is not None
+
+
+def _refuse_if_busy(folder: Path) -> None:
+    """FolderBusy if a live process holds the lock file of ``folder`` (a stale one is fine)."""
+    message = _busy_holder(folder)
+    if message is not None:
+        raise FolderBusy(message)
 
 
 def _lock(folder: Path) -> tuple[int, Path]:

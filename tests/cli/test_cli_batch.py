@@ -229,6 +229,43 @@ def test_dask_on_a_local_cluster_gives_the_same_index_as_local_processes(finishe
     assert (dask_out / row["log"]).stat().st_size == (out / row["log"]).stat().st_size
 
 
+def test_a_dask_batch_killed_outright_leaves_partial_folders_that_resume_clears(tmp_path):
+    pytest.importorskip("distributed", reason="the dask extra is not installed (pip install -e '.[dask]')")
+    from avs_cli.logio.safe_io import is_held
+
+    _files(tmp_path)
+    sweep = tmp_path / "long.yaml"  # two runs of 12 s simulated: long enough to be killed midway
+    sweep.write_text("sweep: long\nbase: quick.yaml\nset:\n  duration_s: 12.0\n"
+                     "grid:\n  controller.rate_limit: [0.2, 0.4]\n")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-c", "from avs_cli.cli import main; main()", "batch", str(sweep), "--out", str(out),
+           "--executor", "dask", "--jobs", "1", "--no-figures", "--quiet"]
+    process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:  # once a run has written some of its log beside its place
+            if any(log.stat().st_size > 0 for log in (out / "runs").glob(".*.dask-*/log.mcap")):
+                break
+            assert process.poll() is None, process.communicate()
+            time.sleep(0.02)
+        process.kill()  # SIGKILL: nothing of the client runs after this
+        process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    left = sorted((out / "runs").glob(".*.dask-*"))
+    assert left, "the batch was not killed midway"
+    deadline = time.monotonic() + 30  # its orphaned worker follows its nanny, which died with it
+    while any(is_held(p) for p in left) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    result = runner.invoke(app, ["batch", str(sweep), "--out", str(out), "--resume", "--no-figures",
+                                 "--executor", "dask", "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    assert _index(out)["totals"]["finished_runs"] == 2
+    runs = sorted(p.name for p in (out / "runs").iterdir())
+    assert len(runs) == 2 and not any(name.startswith(".") for name in runs), runs
+
+
 def test_junit_never_replaces_a_file_avs_did_not_write(tmp_path):
     scenario, _ = _files(tmp_path)
     theirs = tmp_path / "report.xml"

@@ -18,6 +18,7 @@ from avs_cli.experiment.executor import (
     LocalExecutor,
     RunSpec,
     check_specs,
+    clear_leftovers,
     execute,
     make_executor,
 )
@@ -132,6 +133,43 @@ def test_the_local_executor_yields_every_run_with_the_summary_it_wrote(tmp_path)
     # the same run in this process gives the same summary and verdict: the worker adds nothing
     here = execute(specs[0], tmp_path / "here")
     assert (here.summary, here.verdict) == (outcomes["seed=0"].summary, outcomes["seed=0"].verdict)
+
+
+def _leftover(folder: Path) -> Path:
+    folder.mkdir()
+    (folder / "log.mcap").write_bytes(b"partial")
+    return folder
+
+
+def test_what_a_killed_client_left_beside_the_runs_to_run_again_is_removed_and_nothing_else(tmp_path):
+    import fcntl
+
+    gone = [_leftover(tmp_path / name) for name in (".K_a0=0.1.dask-0123456789ab", ".K_a0=0.1.part-a_b9xyzq",
+                                                     ".K_a0=0.1.old-0badcafe", ".seed=2.dask-abcdefabcdef")]
+    stays = [_leftover(tmp_path / name) for name in (
+        ".seed=3.dask-abcdefabcdef",  # a run not run again now
+        "K_a0=0.1",  # the run's own folder: the executor's to replace, not this
+        ".K_a0=0.1.dask-mine",  # this client's own, in flight
+        ".K_a0=0.1.avs-new-1-abc",  # another writer's kind of temporary folder
+        ".K_a0=0.1.dask-held")]  # a live process still writes into it
+    (tmp_path / ".seed=2.part-file").write_text("a file, not a folder")
+    (tmp_path / ".seed=2.old-link").symlink_to(stays[1], target_is_directory=True)
+    with open(stays[-1] / ".avs-lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        removed = clear_leftovers(tmp_path, ["K_a0=0.1", "seed=2"], keep=[stays[2]])
+    assert sorted(removed) == sorted(gone)
+    assert not any(p.exists() for p in gone)
+    assert all((p / "log.mcap").read_bytes() == b"partial" for p in stays)
+    assert (tmp_path / ".seed=2.part-file").is_file() and (tmp_path / ".seed=2.old-link").is_symlink()
+    assert clear_leftovers(tmp_path / "absent", ["seed=2"]) == []
+
+
+def test_the_local_executor_clears_what_a_killed_dask_client_left_of_its_runs(tmp_path):
+    left = _leftover(tmp_path / ".seed=0.dask-0123456789ab")
+    with LocalExecutor(1) as ex:
+        [outcome] = ex.map([small_spec("seed=0", 0.5, figures=False)], tmp_path)
+    assert outcome.status == "completed" and not left.exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["seed=0"]
 
 
 def test_a_run_past_the_timeout_has_its_worker_killed_and_the_others_go_on(tmp_path):
