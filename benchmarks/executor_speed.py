@@ -1,6 +1,6 @@
 """Executor speed and memory: many short closed-loop runs through the one seam.
 
-    python benchmarks/executor_speed.py [--repeats 3] [--parts abcdef] [--seconds S [S ...]] [--tiny-runs 200]
+    python benchmarks/executor_speed.py [--repeats 3] [--parts abcdefg] [--seconds S [S ...]] [--tiny-runs 200]
                                         [--gain-sets 8] [--fresh | --cli] [--against DIR]
 
 (a) 8 short runs (128x128, ``--seconds`` simulated each, figures on) through LocalExecutor
@@ -20,6 +20,14 @@
     ``--jobs 2`` against ``--jobs 1`` (and the batch on a Dask LocalCluster of 2 against local
     workers), each a whole command timed as its user waits (issue 9's closed-loop row); with
     ``--against DIR`` alternated with that tree's code.
+
+(g) the floor of (a): what no schedule of this code can take off a cold command on this
+    machine. The workers' server's import (a fresh interpreter importing
+    ``avs_cli.experiment.worker_preload``: no run can start before it, and nothing else of the
+    command can use its core meanwhile), the batch's sweep figure drawn after the last run (a
+    process forked from a warm server), and one run's work alone (``--jobs 1``) and beside a
+    second (``--jobs 2``); then (F + 4 w2) / (F + 8 w1), F the import plus the figure, is the
+    ratio of (a) if nothing else took time (no client start, plan, hand-out, index or exit).
 
 With ``--cli`` each map of (a) and (b) is a whole ``avs batch`` command over a sweep file of
 the same 8 runs, timed from outside as a user waits for it: the interpreter's start, the plan,
@@ -330,6 +338,61 @@ def part_f(repeats: int, gain_sets: int, against: Path | None) -> dict:
     return {f"{kind} {name} -j {jobs}": w for (kind, name, jobs), w in walls.items()}
 
 
+def fresh_import_s() -> float:
+    """Seconds a fresh interpreter takes to import what the workers' server preloads (inside
+    it, so that neither the interpreter's start nor its exit counts)."""
+    code = ("import time\nt = time.perf_counter()\nimport avs_cli.experiment.worker_preload\n"
+            "print(time.perf_counter() - t)")
+    return float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                text=True, cwd=tempfile.gettempdir()).stdout)
+
+
+def interpreter_s() -> float:
+    """Wall seconds of ``python -c pass``: an interpreter's start and exit, nothing imported."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
+    return time.perf_counter() - t0
+
+
+def part_g(repeats: int, seconds: float) -> dict:
+    """(g) the floor of (a) (see the module docstring)."""
+    from avs_cli.experiment.batch import FIGURE_METRICS, SweepFigure, draw_sweep_figure
+    from avs_cli.experiment.executor import side_by_side, worker_context
+
+    imports = [fresh_import_s() for _ in range(repeats)]
+    interpreters = [interpreter_s() for _ in range(repeats)]
+    gains = (0.01, 0.02, 0.03, 0.05, 0.08, 0.1, 0.2, 0.3)
+    lines = (("eight", {m: (gains, tuple(float(i) for i in range(8)), (0.0,) * 8) for m in FIGURE_METRICS}),)
+    figure = SweepFigure("figures/eight.png", "eight: key metrics against controller.K_a[0]",
+                         "controller.K_a[0]", False, lines)
+    worker_context(start=True)
+    figures = []
+    with tempfile.TemporaryDirectory(prefix="avs-bench-") as tmp:
+        side_by_side(draw_sweep_figure, [(figure, Path(tmp))])  # once the server has imported: not timed
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            side_by_side(draw_sweep_figure, [(figure, Path(tmp))])
+            figures.append(time.perf_counter() - t0)
+    specs = short_batch(seconds)
+    alone: list[float] = []
+    beside: list[float] = []
+    for _ in range(repeats):
+        alone += [o.wall_s for o in timed_map(lambda: LocalExecutor(1), specs)[2]]
+        beside += [o.wall_s for o in timed_map(lambda: LocalExecutor(2), specs)[2]]
+    fixed = statistics.median(imports) + statistics.median(figures)
+    w1, w2 = statistics.median(alone), statistics.median(beside)
+    floor = (fixed + len(specs) / 2 * w2) / (fixed + len(specs) * w1)
+    print(f"\n(g) the floor of (a), 8 runs of {seconds:g} s at 128x128, {repeats} repeats")
+    print(f"  the workers' server's import: {median_range(imports)} (an interpreter's start and exit besides: "
+          f"{1e3 * statistics.median(interpreters):.0f} ms)")
+    print(f"  the sweep figure after the last run: {1e3 * statistics.median(figures):.0f} ms "
+          f"({1e3 * min(figures):.0f}-{1e3 * max(figures):.0f})")
+    print(f"  one run's work: alone {w1:.3f} s, beside a second {w2:.3f} s ({w2 / w1:.2f}x)")
+    print(f"  floor of jobs=2 / jobs=1: ({fixed:.2f} + 4 x {w2:.3f}) / ({fixed:.2f} + 8 x {w1:.3f}) = {floor:.3f}")
+    return {"import_s": imports, "interpreter_s": interpreters, "sweep_figure_s": figures,
+            "run_alone_s": alone, "run_beside_s": beside, "floor": floor}
+
+
 def paired(numerators: list[float], denominators: list[float]) -> str:
     """The median of the per-repeat ratios, and their range."""
     ratios = [n / d for n, d in zip(numerators, denominators, strict=True)]
@@ -367,7 +430,7 @@ def report_ab(ab: dict, seconds: float, against: Path | None) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--parts", default="abc", help="which parts to run: a, b, c, d, e and/or f")
+    parser.add_argument("--parts", default="abc", help="which parts to run: a, b, c, d, e, f and/or g")
     parser.add_argument("--seconds", type=float, nargs="+", default=[12.0],
                         help="simulated seconds of each run in (a) and (b); several: (a) and (b) for each, "
                              "to see the ratios approach their limits as the runs' work outgrows the start")
@@ -412,6 +475,8 @@ def main() -> None:
         result["e"] = part_e(args.repeats, None if args.against is None else args.against.resolve())
     if "f" in args.parts:
         result["f"] = part_f(args.repeats, args.gain_sets, None if args.against is None else args.against.resolve())
+    if "g" in args.parts:
+        result["g"] = part_g(args.repeats, args.seconds[0])
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
 
