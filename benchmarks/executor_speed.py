@@ -166,6 +166,7 @@ def part_ab(repeats: int, seconds: float, parts: str, fresh: bool = False, cli: 
     walls: dict[str, list[float]] = {name: [] for name in ("local1", "local2", "dask2", *chosen)}
     starts: dict[str, list[float]] = {name: [] for name in walls}
     run_s: list[float] = []
+    runs_of: dict[str, list[list[float]]] = {name: [] for name in walls}  # each command's runs' work
     for r in range(repeats):
         for name in chosen:  # interleaved, so a change in the machine's load hits every variant alike
             cpu0 = client_cpu_s()
@@ -182,10 +183,12 @@ def part_ab(repeats: int, seconds: float, parts: str, fresh: bool = False, cli: 
                 cpu = client_cpu_s() - cpu0
             walls[name].append(wall)
             starts[name].append(start)
+            runs_of[name].append(runs)
             if name == "local1":
                 run_s += runs
             print(f"repeat {r + 1}: {name}: {wall:.1f} s (start {start:.1f} s; client CPU {cpu:.2f} s)", flush=True)
-    out = {"runs": len(specs), "simulated_s_each": seconds, "walls_s": walls, "starts_s": starts}
+    out = {"runs": len(specs), "simulated_s_each": seconds, "walls_s": walls, "starts_s": starts,
+           "run_s": runs_of}
     if run_s:
         out["run_work_s_median"] = statistics.median(run_s)
     return out
@@ -354,8 +357,9 @@ def interpreter_s() -> float:
     return time.perf_counter() - t0
 
 
-def part_g(repeats: int, seconds: float) -> dict:
-    """(g) the floor of (a) (see the module docstring)."""
+def part_g(repeats: int, seconds: float, ab: dict | None = None) -> dict:
+    """(g) the floor of (a) (see the module docstring); with ``ab``, the (a) just measured
+    (``--cli``), also the floor with the work of its own runs and the rest of its commands."""
     from avs_cli.experiment.batch import FIGURE_METRICS, SweepFigure, draw_sweep_figure
     from avs_cli.experiment.executor import side_by_side, worker_context
 
@@ -389,8 +393,25 @@ def part_g(repeats: int, seconds: float) -> dict:
           f"({1e3 * min(figures):.0f}-{1e3 * max(figures):.0f})")
     print(f"  one run's work: alone {w1:.3f} s, beside a second {w2:.3f} s ({w2 / w1:.2f}x)")
     print(f"  floor of jobs=2 / jobs=1: ({fixed:.2f} + 4 x {w2:.3f}) / ({fixed:.2f} + 8 x {w1:.3f}) = {floor:.3f}")
-    return {"import_s": imports, "interpreter_s": interpreters, "sweep_figure_s": figures,
-            "run_alone_s": alone, "run_beside_s": beside, "floor": floor}
+    out = {"import_s": imports, "interpreter_s": interpreters, "sweep_figure_s": figures,
+           "run_alone_s": alone, "run_beside_s": beside, "floor": floor}
+    runs = (ab or {}).get("run_s", {})
+    if runs.get("local1") and runs.get("local2"):
+        # the runs of (a)'s commands, in the phase those commands saw; what else each command
+        # took (its start, plan, hand-outs, index and exit) is its wall less the floor's parts
+        a1 = statistics.median(w for command in runs["local1"] for w in command)
+        a2 = statistics.median(w for command in runs["local2"] for w in command)
+        cli_floor = (fixed + len(specs) / 2 * a2) / (fixed + len(specs) * a1)
+        # per command: its wall less its runs' work shared over its workers
+        rest = {name: [wall - sum(command) / jobs
+                       for wall, command in zip(ab["walls_s"][name], runs[name], strict=True)]
+                for name, jobs in (("local1", 1), ("local2", 2))}
+        print(f"  with the work of (a)'s own runs (alone {a1:.3f} s, beside a second {a2:.3f} s, {a2 / a1:.2f}x): "
+              f"floor {cli_floor:.3f}")
+        print(f"  each command of (a) less its runs' work over its workers: --jobs 1 {median_range(rest['local1'])}, "
+              f"--jobs 2 {median_range(rest['local2'])}; of which the import and the sweep figure {fixed:.2f} s")
+        out |= {"cli_floor": cli_floor, "rest_s": rest}
+    return out
 
 
 def paired(numerators: list[float], denominators: list[float]) -> str:
@@ -476,7 +497,8 @@ def main() -> None:
     if "f" in args.parts:
         result["f"] = part_f(args.repeats, args.gain_sets, None if args.against is None else args.against.resolve())
     if "g" in args.parts:
-        result["g"] = part_g(args.repeats, args.seconds[0])
+        result["g"] = part_g(args.repeats, args.seconds[0],
+                             result.get("ab", {}).get(f"{args.seconds[0]:g}") if args.cli else None)
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
 
