@@ -48,7 +48,7 @@ def batch_command(
     resume: Annotated[bool, typer.Option(
         "--resume",
         help="Continue the batch in --out: skip runs that completed with the same scenario, code and "
-             "library versions; run the rest.")] = False,
+             "library versions; run the rest, each from an empty folder.")] = False,
     timeout: Annotated[float | None, typer.Option(
         "--timeout", min=0.1,
         help="Seconds one run may take; a run past it is stopped and recorded as timeout.")] = None,
