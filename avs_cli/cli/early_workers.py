@@ -53,7 +53,7 @@ def start_early(args: Sequence[str]) -> None:
     kind = guess_executor(args)
     if kind is None:
         return
-    from avs_cli.experiment.executor import worker_context  # multiprocessing only: ~0.04 s
+    from avs_cli.experiment.local_workers import worker_context  # multiprocessing only: ~0.03 s
 
     if kind == "dask":
         worker_context("distributed", start=True)

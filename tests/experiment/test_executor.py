@@ -279,7 +279,7 @@ def test_no_module_but_the_executor_starts_processes_for_runs():
     pools = ("multiprocessing", "concurrent.futures", "distributed", "dask")
     offenders = []
     for path in sorted(package.rglob("*.py")):
-        if path.name == "executor.py":
+        if path.name in ("executor.py", "local_workers.py", "dask_workers.py"):  # the seam and its two engines
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
@@ -356,7 +356,7 @@ def test_the_servers_exit_is_imported_by_the_server_only():
     assert SERVER_EXIT not in sys.modules  # this process is a client: importing it would end it at exit
     source = (Path(__file__).resolve().parents[2] / "avs_cli").rglob("*.py")
     mentions = [p.name for p in source if SERVER_EXIT.rsplit(".", 1)[1] in p.read_text()]
-    assert sorted(mentions) == ["executor.py"], mentions
+    assert sorted(mentions) == ["local_workers.py"], mentions
 
 
 def test_the_preload_pays_the_first_runs_first_use_costs():

@@ -198,7 +198,7 @@ def test_a_run_given_up_leaves_no_folder_once_its_local_cluster_has_stopped(tmp_
 
 
 def test_a_run_written_beside_replaces_an_earlier_folder_of_its_id_whole(tmp_path):
-    from avs_cli.experiment.executor import _move_into_place, run_beside
+    from avs_cli.experiment.dask_workers import _move_into_place, run_beside
 
     old = tmp_path / "one"
     old.mkdir()
