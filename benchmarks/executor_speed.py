@@ -139,7 +139,9 @@ CLI_ARGS = {"local1": ["-j", "1"], "local2": ["-j", "2"], "dask2": ["--executor"
 def cli_map(name: str, seconds: float, tree: Path | None = None) -> tuple[float, float, list[float]]:
     """One ``avs batch`` command of the 8 runs, wall time as its user waits (start: unknown, 0);
     ``tree``: a folder holding another ``avs_cli``, first on the command's ``PYTHONPATH`` (its
-    workers inherit it)."""
+    workers inherit it). Every command here runs in its temporary folder: the workers' server
+    is a ``python -c`` whose path starts with its working folder, and in this repository's
+    root that would import this tree's ``avs_cli`` instead of ``tree``'s."""
     env = dict(os.environ)
     if tree is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
@@ -147,7 +149,7 @@ def cli_map(name: str, seconds: float, tree: Path | None = None) -> tuple[float,
         sweep = sweep_file(Path(tmp), seconds)
         t0 = time.perf_counter()
         subprocess.run([str(Path(sys.executable).parent / "avs"), "batch", str(sweep), "-q", "-o",
-                        str(Path(tmp) / "out"), *CLI_ARGS[name]], check=True, env=env)
+                        str(Path(tmp) / "out"), *CLI_ARGS[name]], check=True, env=env, cwd=tmp)
         wall = time.perf_counter() - t0
         rows = [json.loads(line) for line in (Path(tmp) / "out" / "runs.jsonl").read_text().splitlines()]
     return wall, 0.0, [r["wall_s"] for r in rows]
@@ -258,7 +260,7 @@ def piped_command(tree: Path | None) -> tuple[float, float]:
         exited: list[float] = []
         t0 = time.perf_counter()
         child = subprocess.Popen([str(Path(sys.executable).parent / "avs"), "batch", str(sweep), "-q", "-j", "1",
-                                  "--no-figures", "-o", str(Path(tmp) / "out")], env=env,
+                                  "--no-figures", "-o", str(Path(tmp) / "out")], env=env, cwd=tmp,
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # one pipe: no deadlock
         waiter = threading.Thread(target=lambda: (child.wait(), exited.append(time.perf_counter())))
         waiter.start()
@@ -305,7 +307,7 @@ def paper_command(kind: str, jobs: int, gain_sets: int, tree: Path | None) -> fl
             sweep.write_text(f"sweep: paper\nbase: {PAPER}\ngrid:\n  controller.K_a[0]: {values}\n")
             command = [avs, "batch", str(sweep), *(["--executor", "dask"] if kind == "batch-dask" else [])]
         t0 = time.perf_counter()
-        code = subprocess.run([*command, "-j", str(jobs), "-q", "-o", out], env=env).returncode
+        code = subprocess.run([*command, "-j", str(jobs), "-q", "-o", out], env=env, cwd=tmp).returncode
         wall = time.perf_counter() - t0
         if code not in (0, 1):  # 1: a run broke one of the paper's expectations (its gains differ)
             raise SystemExit(f"avs {kind} exited {code}")

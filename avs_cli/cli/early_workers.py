@@ -53,9 +53,13 @@ def start_early(args: Sequence[str]) -> None:
     kind = guess_executor(args)
     if kind is None:
         return
+    from avs_cli.errors import ExecutorError
     from avs_cli.experiment.local_workers import worker_context  # multiprocessing only: ~0.03 s
 
-    if kind == "dask":
-        worker_context("distributed", start=True)
-    else:
-        worker_context(start=True)
+    try:
+        if kind == "dask":
+            worker_context("distributed", start=True)
+        else:
+            worker_context(start=True)
+    except ExecutorError:
+        pass  # no head start: the command itself says why, in one line, when it asks for workers

@@ -67,6 +67,20 @@ def threads_per_worker(workers: int) -> int:
     return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
+def check_no_shadow() -> None:
+    """ExecutorError if the working folder holds an ``avs_cli`` package other than the one
+    running. The workers' server is a ``python -c``, whose module path starts with the
+    working folder, and it imports its preload before anything can set that path: there it
+    would import the other package, and the runs would be made by other code than the one the
+    command records as theirs (in a checkout of another version, say)."""
+    shadow = Path.cwd() / "avs_cli" / "__init__.py"
+    ours = Path(__file__).resolve().parents[1] / "__init__.py"
+    if shadow.is_file() and shadow.resolve() != ours:
+        raise ExecutorError(f"{Path.cwd()} holds another avs_cli package ({shadow.parent}), which the worker "
+                            f"processes would import instead of the one running ({ours.parent}); run avs from "
+                            "another folder")
+
+
 def worker_context(*preload: str, start: bool = False) -> Any:
     """The multiprocessing context workers start from (:func:`start_method`).
 
@@ -76,10 +90,12 @@ def worker_context(*preload: str, start: bool = False) -> Any:
     share those pages. Only the server's first start reads the list; ``start`` starts it now
     (it imports in its own process while the caller goes on), else the first worker does.
     The list starts with :data:`SERVER_EXIT`: the server ends when its client does.
+    ExecutorError if the working folder holds another ``avs_cli`` (:func:`check_no_shadow`).
     """
     method = start_method()
     context = multiprocessing.get_context(method)
     if method == "forkserver":
+        check_no_shadow()
         context.set_forkserver_preload([SERVER_EXIT, WORKER_PRELOAD, *preload])
         if start:
             forkserver.ensure_running()

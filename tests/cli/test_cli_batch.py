@@ -266,6 +266,25 @@ def test_a_dask_batch_killed_outright_leaves_partial_folders_that_resume_clears(
     assert len(runs) == 2 and not any(name.startswith(".") for name in runs), runs
 
 
+def test_a_batch_started_where_another_avs_cli_would_shadow_its_workers_is_one_line_and_writes_nothing(
+        tmp_path, monkeypatch):
+    scenario, _ = _files(tmp_path)
+    (tmp_path / "avs_cli").mkdir()
+    (tmp_path / "avs_cli" / "__init__.py").write_text("raise SystemExit('another avs')\n")
+    monkeypatch.chdir(tmp_path)
+    result = runner.invoke(app, ["batch", str(scenario), "--out", str(tmp_path / "out")])
+    assert "holds another avs_cli package" in one_line_error(result)
+    assert not (tmp_path / "out").exists()
+    # the program itself, whose head start (the workers' server before typer parses) meets it first
+    avs = Path(sys.executable).parent / "avs"
+    if avs.is_file():
+        done = subprocess.run([str(avs), "batch", str(scenario), "--out", str(tmp_path / "out")],
+                              capture_output=True, text=True, cwd=tmp_path, timeout=60)
+        assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+        assert done.stderr.strip().splitlines() == [done.stderr.strip()] and "holds another avs_cli" in done.stderr
+        assert not (tmp_path / "out").exists()
+
+
 def test_junit_never_replaces_a_file_avs_did_not_write(tmp_path):
     scenario, _ = _files(tmp_path)
     theirs = tmp_path / "report.xml"

@@ -289,6 +289,18 @@ def test_no_module_but_the_executor_starts_processes_for_runs():
     assert not offenders, "\n".join(offenders)
 
 
+def test_workers_are_refused_where_the_working_folder_holds_another_avs_cli(tmp_path, monkeypatch):
+    from avs_cli.experiment.executor import worker_context
+
+    (tmp_path / "avs_cli").mkdir()
+    (tmp_path / "avs_cli" / "__init__.py").write_text("raise SystemExit('another avs')\n")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ExecutorError, match=r"holds another avs_cli package .* run avs from another folder"):
+        worker_context()
+    monkeypatch.chdir(Path(__file__).resolve().parents[2])  # the checkout of the package running
+    worker_context()
+
+
 def test_each_worker_gets_its_share_of_the_cores_for_opencv(monkeypatch):
     from avs_cli.experiment.executor import threads_per_worker
 
