@@ -112,7 +112,8 @@ def run_beside(spec: RunSpec, part_dir: str) -> tuple[RunOutcome, bytes]:
     return replace(outcome, run_dir=None), b""
 
 
-def _import_distributed() -> Any:
+def import_distributed() -> Any:
+    """The ``distributed`` module, or one line saying how to install the dask extra."""
     try:
         import distributed
     except ImportError:
@@ -150,7 +151,7 @@ class DaskExecutor:
             # imported; started now, it imports them on one core while this client imports
             # Dask on the other (about 0.4 s of the cluster's start)
             worker_context("distributed", start=True)
-        distributed = _import_distributed()
+        distributed = import_distributed()
         import logging
 
         if self.address is None:
@@ -208,7 +209,7 @@ class DaskExecutor:
 
     def _map(self, specs: list[RunSpec], out_root: Path, timeout_s: float | None,
              on_start: Callable[[str], None] | None) -> Iterator[RunOutcome]:
-        distributed = _import_distributed()
+        distributed = import_distributed()
         if not specs:
             return
         out_root.mkdir(parents=True, exist_ok=True)

@@ -74,7 +74,7 @@ from avs_cli.experiment.dask_workers import (
     CONNECT_TIMEOUT_S,
     DASK_LOCAL_WORKERS,
     DaskExecutor,
-    _import_distributed,
+    import_distributed,
     run_beside,
     run_packed,
     unpack_into,
@@ -154,6 +154,6 @@ def make_executor(kind: ExecutorKind, jobs: int | None, scheduler: str | None) -
     if kind == "local":
         return LocalExecutor(jobs)
     if kind == "dask":
-        _import_distributed()
+        import_distributed()
         return DaskExecutor(scheduler, n_workers=jobs or DASK_LOCAL_WORKERS)
     raise ExecutorError(f"unknown executor {kind!r}: choose one of {', '.join(EXECUTOR_KINDS)}")
