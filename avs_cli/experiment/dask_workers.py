@@ -41,6 +41,7 @@ from avs_cli.experiment.run_task import (
     execute,
     lost_outcome,
     one_line,
+    passing_prefix,
     run_limit_s,
 )
 
@@ -69,7 +70,7 @@ def _move_into_place(part: Path, run_dir: Path) -> None:
     if not part.exists():
         part.mkdir(parents=True)
     if run_dir.exists():
-        old = run_dir.with_name(f".{run_dir.name}.old-{uuid.uuid4().hex[:8]}")
+        old = run_dir.with_name(passing_prefix(run_dir.name, "old") + uuid.uuid4().hex[:8])
         run_dir.rename(old)
         shutil.rmtree(old)
     part.rename(run_dir)
@@ -79,7 +80,7 @@ def unpack_into(data: bytes, run_dir: Path) -> None:
     """Write a packed run folder to ``run_dir`` atomically: unpack into a temporary folder
     beside it, then rename it into place (replacing an earlier folder of that name)."""
     run_dir.parent.mkdir(parents=True, exist_ok=True)
-    part = Path(tempfile.mkdtemp(prefix=f".{run_dir.name}.part-", dir=run_dir.parent))
+    part = Path(tempfile.mkdtemp(prefix=passing_prefix(run_dir.name, "part"), dir=run_dir.parent))
     umask = os.umask(0)
     os.umask(umask)
     part.chmod(0o777 & ~umask)  # mkdtemp makes it private; the run folder is not
@@ -227,7 +228,7 @@ class DaskExecutor:
                 spec = pending.popleft()
                 key = f"avs-run-{spec.run_id}-{uuid.uuid4().hex}"
                 if self._cluster is not None:
-                    part = out_root / f".{spec.run_id}.dask-{uuid.uuid4().hex[:12]}"
+                    part = out_root / (passing_prefix(spec.run_id, "dask") + uuid.uuid4().hex[:12])
                     self._parts.add(part)
                     future = self._client.submit(run_beside, spec, str(part), key=key, pure=False)
                     parts[future] = part

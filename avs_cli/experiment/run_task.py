@@ -131,10 +131,19 @@ def check_specs(specs: Sequence[RunSpec]) -> None:
         seen.add(spec.run_id)
 
 
-#: a hidden folder a run passes through beside its own, ``.<run id>.<kind>-<random>``: written
-#: by a LocalCluster's worker (``dask``, :func:`run_beside`), unpacked from a shipped run
-#: (``part``, :func:`unpack_into`), an earlier folder on its way out (``old``)
-_PASSING_RE = re.compile(r"^\.(?P<run_id>.+)\.(?:dask|part|old)-[a-z0-9_]+$")
+#: the hidden folders a run passes through beside its own, ``.<run id>.<kind>-<random>``:
+#: written by a LocalCluster's worker (``dask``, ``dask_workers.run_beside``), unpacked from a
+#: shipped run (``part``, ``dask_workers.unpack_into``), an earlier folder on its way out (``old``)
+PASSING_KINDS = ("dask", "part", "old")
+_PASSING_RE = re.compile(rf"^\.(?P<run_id>.+)\.(?:{'|'.join(PASSING_KINDS)})-[a-z0-9_]+$")
+
+
+def passing_prefix(run_id: str, kind: str) -> str:
+    """The name of a hidden folder of ``kind`` (:data:`PASSING_KINDS`) that run ``run_id``
+    passes through, up to its random part: what :func:`clear_leftovers` knows it by."""
+    if kind not in PASSING_KINDS:
+        raise ValueError(f"unknown kind of passing folder {kind!r}")
+    return f".{run_id}.{kind}-"
 
 
 def clear_leftovers(out_root: Path, run_ids: Iterable[str], keep: Iterable[Path] = ()) -> list[Path]:

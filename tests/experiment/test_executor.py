@@ -164,6 +164,17 @@ def test_what_a_killed_client_left_beside_the_runs_to_run_again_is_removed_and_n
     assert clear_leftovers(tmp_path / "absent", ["seed=2"]) == []
 
 
+def test_every_kind_of_folder_a_run_passes_through_is_known_to_the_cleanup(tmp_path):
+    import tempfile
+
+    from avs_cli.experiment.run_task import PASSING_KINDS, passing_prefix
+
+    made = [Path(tempfile.mkdtemp(prefix=passing_prefix("K_a0=0.1", kind), dir=tmp_path)) for kind in PASSING_KINDS]
+    assert sorted(clear_leftovers(tmp_path, ["K_a0=0.1"])) == sorted(made)
+    with pytest.raises(ValueError, match="unknown kind"):
+        passing_prefix("K_a0=0.1", "tmp")
+
+
 def test_the_local_executor_clears_what_a_killed_dask_client_left_of_its_runs(tmp_path):
     left = _leftover(tmp_path / ".seed=0.dask-0123456789ab")
     with LocalExecutor(1) as ex:
